@@ -1,0 +1,49 @@
+"""The ``jaxdpi`` command.
+
+Each sub-command lives in its own module and exposes ``add_parser(subparsers)``
+returning the parser, with ``func(args) -> int`` set as default; this file only
+dispatches.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# sub-command name -> module providing add_parser()
+_SUBCOMMANDS = {
+    "demo": "jaxdpi.scenarios.demo",
+    "microscale": "jaxdpi.scenarios.microscale_cli",
+    "gas": "jaxdpi.cfd.cli",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxdpi",
+        description="Differentiable CFD-DEM simulation of dry powder inhaler dispersion.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, module in _SUBCOMMANDS.items():
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name == module:  # sub-command not built yet
+                continue
+            raise
+        mod.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
