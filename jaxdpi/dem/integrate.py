@@ -1,0 +1,165 @@
+"""DEM state, the velocity-Verlet step and compiled rollouts.
+
+Two rollouts share one step:
+
+* :func:`advance` -- a ``lax.while_loop`` that stops early when any particle has moved
+  more than skin/2 since the last list build (the host then rebuilds and continues).
+  Under ``vmap`` members that must stop are frozen while the others go on, so the same
+  rebuild rule works batched (``lax.cond`` would run the rebuild every step there).
+  Not reverse-differentiable.
+* :func:`rollout` -- a ``lax.scan`` (chunked, with ``jax.checkpoint`` per chunk) that
+  rebuilds inside the loop with ``lax.cond``; reverse-differentiable, for ``grad``.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from jaxdpi.dem.interactions import total_forces
+from jaxdpi.dem.neighbors import build, build_wall, overflowed, wall_overflowed
+from jaxdpi.dem.params import DEMConfig, DEMParams
+from jaxdpi.dem.particles import Particles
+
+
+class DEMState(eqx.Module):
+    """Everything that evolves in a DEM run.
+
+    Attributes:
+        particles: Particles at the current step.
+        force, torque: (N,3) forces (N) and torques (N m) at the current positions.
+        pair_lists: tuple of PairList (with contact histories).
+        wall_lists: tuple of WallList, one per wall (with contact histories).
+        x_build: (N,3) positions at the last neighbour-list build (m).
+        external_force: (N,3) extra force on each particle (N), e.g. gas drag set by the
+            coupling or a pull applied by a test; held constant during a rollout.
+        step: () int, steps taken. time: () float, simulated time (s).
+        overflow: () bool, sticky: a list build inside :func:`rollout` dropped pairs.
+    """
+
+    particles: Particles
+    force: jnp.ndarray
+    torque: jnp.ndarray
+    pair_lists: tuple
+    wall_lists: tuple
+    x_build: jnp.ndarray
+    external_force: jnp.ndarray
+    step: jnp.ndarray
+    time: jnp.ndarray
+    overflow: jnp.ndarray
+
+
+def rebuild_lists(geometry, state: DEMState) -> DEMState:
+    """Rebuild every pair and wall list at the current positions (histories carried)."""
+    lists = tuple(build(pl, state.particles) for pl in state.pair_lists)
+    wall_lists = tuple(build_wall(wl, w, state.particles) for w, wl in zip(geometry, state.wall_lists))
+    over = state.overflow
+    for pl in lists:
+        over = over | overflowed(pl)
+    for wl in wall_lists:
+        over = over | wall_overflowed(wl)
+    return eqx.tree_at(
+        lambda s: (s.pair_lists, s.wall_lists, s.x_build, s.overflow),
+        state,
+        (lists, wall_lists, state.particles.x, over),
+    )
+
+
+def refresh_forces(params, config, geometry, state: DEMState, dt) -> DEMState:
+    """Recompute forces at the current state without moving (used at initialisation)."""
+    res = total_forces(params, config, geometry, state.particles, state.pair_lists, state.wall_lists, 0.0 * dt)
+    force = res.force + jnp.where(state.particles.active[:, None], state.external_force, 0.0)
+    return eqx.tree_at(lambda s: (s.force, s.torque), state, (force, res.torque))
+
+
+def _half_kick_drift(state: DEMState, dt):
+    """Velocities after the first half kick and positions after the drift."""
+    p = state.particles
+    active = p.active[:, None]
+    inv_m = jnp.where(active, 1.0 / p.total_mass[:, None], 0.0)
+    inv_i = jnp.where(active, 1.0 / (p.inertia * p.weight)[:, None], 0.0)
+    v_half = p.v + 0.5 * dt * state.force * inv_m
+    w_half = p.omega + 0.5 * dt * state.torque * inv_i
+    return v_half, w_half, p.x + dt * v_half, inv_m, inv_i
+
+
+def needs_rebuild(config: DEMConfig, state: DEMState, dt):
+    """True when the next drift would move a particle more than skin/2 from where the
+    lists were built (the lists would then miss pairs)."""
+    x_new = _half_kick_drift(state, dt)[2]
+    disp2 = jnp.sum((x_new - state.x_build) ** 2, axis=-1)
+    disp2 = jnp.where(state.particles.active, disp2, 0.0)
+    return jnp.max(disp2, initial=0.0) > (0.5 * config.skin) ** 2
+
+
+def verlet_step(params: DEMParams, config: DEMConfig, geometry, state: DEMState, dt) -> DEMState:
+    """One velocity-Verlet step (LIGGGHTS ``nve/sphere`` order).
+
+    Half kick with the stored forces, drift, new forces at the half-step velocities,
+    half kick. Masses and inertias are the primary ones times the weight w. The caller
+    guarantees the lists are valid for the drift (see :func:`needs_rebuild`).
+    """
+    p = state.particles
+    v_half, w_half, x_new, inv_m, inv_i = _half_kick_drift(state, dt)
+    p_half = eqx.tree_at(lambda q: (q.x, q.v, q.omega), p, (x_new, v_half, w_half))
+    res = total_forces(params, config, geometry, p_half, state.pair_lists, state.wall_lists, dt)
+    force = res.force + state.external_force
+    v_new = v_half + 0.5 * dt * force * inv_m
+    w_new = w_half + 0.5 * dt * res.torque * inv_i
+    p_new = eqx.tree_at(lambda q: (q.v, q.omega), p_half, (v_new, w_new))
+    return DEMState(
+        particles=p_new,
+        force=force,
+        torque=res.torque,
+        pair_lists=res.pair_lists,
+        wall_lists=res.wall_lists,
+        x_build=state.x_build,
+        external_force=state.external_force,
+        step=state.step + 1,
+        time=state.time + dt,
+        overflow=state.overflow,
+    )
+
+
+def advance(params, config: DEMConfig, geometry, state: DEMState, n_steps, dt):
+    """Take up to ``n_steps`` steps, stopping early when the lists need a rebuild.
+
+    Returns:
+        (state, stopped): ``stopped`` is True when the loop ended because a rebuild is
+        due before the next step.
+    """
+    target = state.step + n_steps
+
+    def cond(s):
+        return (s.step < target) & ~needs_rebuild(config, s, dt)
+
+    def body(s):
+        return verlet_step(params, config, geometry, s, dt)
+
+    state = jax.lax.while_loop(cond, body, state)
+    return state, (state.step < target)
+
+
+def rollout(params, config: DEMConfig, geometry, state: DEMState, n_steps: int, dt, chunk: int = 100):
+    """Differentiable rollout of ``n_steps`` (static) steps, rebuilding lists in-loop.
+
+    The steps run as ``n_steps // chunk`` checkpointed chunks of ``chunk`` steps (plus a
+    remainder), so reverse-mode memory grows with the number of chunks, not steps. A
+    list overflow during an in-loop rebuild sets ``state.overflow``; check it on the
+    host (:class:`jaxdpi.dem.simulation.Simulation` does) and rerun with larger lists.
+    """
+
+    def one(s, _):
+        s = jax.lax.cond(needs_rebuild(config, s, dt), lambda q: rebuild_lists(geometry, q), lambda q: q, s)
+        return verlet_step(params, config, geometry, s, dt), None
+
+    @jax.checkpoint
+    def chunk_fn(s, _):
+        return jax.lax.scan(one, s, None, length=chunk)[0], None
+
+    n_chunks, rest = divmod(int(n_steps), int(chunk))
+    state = jax.lax.scan(chunk_fn, state, None, length=n_chunks)[0]
+    if rest:
+        state = jax.lax.scan(one, state, None, length=rest)[0]
+    return state

@@ -1,0 +1,202 @@
+"""Forces and torques on all particles: pair lists, walls and gravity.
+
+This is where the representative particle approach lives (PHYSICS.md section 4): every
+pair force is computed for one *primary* pair and multiplied by max(w_i, w_j); the
+same force acts on both partners (Newton's third law, so momentum is conserved
+exactly); wall forces are multiplied by the particle's w; gravity acts on m w.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from jaxdpi import materials as mat
+from jaxdpi.dem.forces import (
+    cohesion_magnitude,
+    hamaker_sphere_sphere,
+    hamaker_sphere_wall,
+    hertz_mindlin_contact,
+)
+from jaxdpi.dem.neighbors import PairList, WallList
+from jaxdpi.dem.params import DEMConfig, DEMParams
+from jaxdpi.dem.particles import Particles
+
+
+class ForceResult(NamedTuple):
+    force: jnp.ndarray  # (N,3) N
+    torque: jnp.ndarray  # (N,3) N m
+    pair_lists: tuple  # PairLists with updated histories
+    wall_lists: tuple  # WallLists with updated histories
+
+
+def species_pair_table(params: DEMParams):
+    """(2,2) tables of Y* and G* for species pairs (Pa)."""
+    y, nu = params.young, params.poisson
+    y_star = mat.effective_young(y[:, None], nu[:, None], y[None, :], nu[None, :])
+    g_star = mat.effective_shear(y[:, None], nu[:, None], y[None, :], nu[None, :])
+    return y_star, g_star
+
+
+def _segment_sum(values, idx, n, sorted_):
+    # Out-of-range idx (the empty-slot sentinel n) is dropped by segment_sum.
+    return jax.ops.segment_sum(values, idx, num_segments=n, indices_are_sorted=sorted_)
+
+
+def pair_forces(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList, dt):
+    """Forces (N,3), torques (N,3) and the updated list for one PairList."""
+    n = p.x.shape[0]
+    i, j = pl.i, pl.j
+    valid = i < n
+    xi_, xj_ = p.x[i], p.x[j]
+    dx = xi_ - xj_
+    dist2 = jnp.sum(dx * dx, axis=-1)
+    dist = jnp.sqrt(jnp.where(valid, dist2, 1.0))  # empty slots: i = j (clamped gather)
+    nrm = dx / dist[:, None]
+    r_i, r_j = p.radius[i], p.radius[j]
+    gap = dist - r_i - r_j
+    delta = -gap
+    r_star = r_i * r_j / (r_i + r_j)
+    m_i, m_j = p.mass[i], p.mass[j]
+    m_star = m_i * m_j / (m_i + m_j)
+    # Every pair of a list has the same species pair, hence scalar Y*, G*.
+    y_tab, g_tab = species_pair_table(params)
+    y_star, g_star = y_tab[pl.species_i, pl.species_j], g_tab[pl.species_i, pl.species_j]
+    theta = params.soft_theta
+    contact = hertz_mindlin_contact(
+        n=nrm,
+        delta=jnp.where(valid, delta, -1.0),
+        v_rel=p.v[i] - p.v[j],
+        omega_i=p.omega[i],
+        omega_j=p.omega[j],
+        c_i=r_i - 0.5 * delta,
+        c_j=r_j - 0.5 * delta,
+        r_star=r_star,
+        m_star=m_star,
+        y_star=y_star,
+        g_star=g_star,
+        beta=mat.damping_beta(params.restitution),
+        mu_s=params.mu_s / theta,
+        mu_r=params.mu_r / theta,
+        xi=pl.xi,
+        roll=pl.roll,
+        dt=dt,
+        rolling_model=config.rolling_model,
+    )
+    force_i = contact.force_i
+    if config.cohesion:
+        vdw = cohesion_magnitude(
+            lambda a, s: hamaker_sphere_sphere(a, s, r_i, r_j),
+            params.hamaker,
+            gap,
+            params.s_min,
+            config.cohesion_range * r_star,
+            theta,
+            params.soft_shift,
+            params.soft_gap,
+        )
+        force_i = force_i - vdw[:, None] * nrm
+    w = jnp.where(valid, jnp.maximum(p.weight[i], p.weight[j]), 0.0)
+    w_roll = w if config.scale_rolling else jnp.where(valid, 1.0, 0.0)
+    f = w[:, None] * force_i
+    t_i = w[:, None] * contact.torque_i + w_roll[:, None] * contact.rolling_torque_i
+    t_j = w[:, None] * contact.torque_j - w_roll[:, None] * contact.rolling_torque_i
+    force = _segment_sum(f, i, n, True) - _segment_sum(f, j, n, False)
+    torque = _segment_sum(t_i, i, n, True) + _segment_sum(t_j, j, n, False)
+    new_pl = eqx.tree_at(lambda q: (q.xi, q.roll), pl, (contact.xi, contact.roll))
+    return force, torque, new_pl
+
+
+def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, wall, wl: WallList, dt):
+    """Force (N,3), torque (N,3) and the updated list for one wall and its WallList."""
+    n = p.x.shape[0]
+    idx = wl.idx
+    listed = idx < n
+    x = p.x[idx]
+    d, nrm = wall.distance(x)
+    reachable = listed & jnp.isfinite(d)
+    d = jnp.where(reachable, d, 1.0)  # finite stand-in; masked below
+    r = p.radius[idx]
+    gap = d - r
+    delta = jnp.where(reachable, -gap, -1.0)
+    species = p.species[idx]
+    y_i, nu_i = params.young[species], params.poisson[species]
+    y_star = mat.effective_young(y_i, nu_i, params.young_wall, params.poisson_wall)
+    g_star = mat.effective_shear(y_i, nu_i, params.young_wall, params.poisson_wall)
+    theta = params.soft_theta
+    omega = p.omega[idx]
+    contact = hertz_mindlin_contact(
+        n=nrm,
+        delta=delta,
+        v_rel=p.v[idx],
+        omega_i=omega,
+        omega_j=jnp.zeros_like(omega),
+        c_i=jnp.maximum(d, 0.0),  # the contact point lies on the wall
+        c_j=jnp.zeros_like(d),
+        r_star=r,
+        m_star=p.mass[idx],
+        y_star=y_star,
+        g_star=g_star,
+        beta=mat.damping_beta(params.restitution_wall),
+        mu_s=params.mu_s_wall / theta,
+        mu_r=params.mu_r_wall / theta,
+        xi=wl.xi,
+        roll=wl.roll,
+        dt=dt,
+        rolling_model=config.rolling_model,
+    )
+    force_i = contact.force_i
+    if wall.cohesive:
+        vdw = cohesion_magnitude(
+            lambda a, s: hamaker_sphere_wall(a, s, r),
+            params.hamaker_wall,
+            gap,
+            params.s_min,
+            config.cohesion_range * r,
+            theta,
+            params.soft_shift,
+            params.soft_gap,
+        )
+        force_i = force_i - jnp.where(reachable, vdw, 0.0)[:, None] * nrm
+    w = jnp.where(reachable, p.weight[idx], 0.0)
+    w_roll = w if config.scale_rolling else jnp.where(reachable, 1.0, 0.0)
+    f = w[:, None] * force_i
+    t = w[:, None] * contact.torque_i + w_roll[:, None] * contact.rolling_torque_i
+    force = _segment_sum(f, idx, n, True)
+    torque = _segment_sum(t, idx, n, True)
+    return force, torque, eqx.tree_at(lambda q: (q.xi, q.roll), wl, (contact.xi, contact.roll))
+
+
+def total_forces(params, config, geometry, p: Particles, pair_lists, wall_lists, dt):
+    """All forces and torques on all particles, plus updated contact histories.
+
+    Args:
+        params: DEMParams. config: DEMConfig (static). geometry: tuple of walls.
+        p: particles at the current positions/velocities.
+        pair_lists: tuple of PairList; wall_lists: tuple of WallList (one per wall).
+        dt: time step (s).
+
+    Returns:
+        ForceResult.
+    """
+    force = p.total_mass[:, None] * params.gravity
+    torque = jnp.zeros_like(p.x)
+    new_pairs, new_walls = [], []
+    for pl in pair_lists:
+        f, t, pl = pair_forces(params, config, p, pl, dt)
+        force, torque = force + f, torque + t
+        new_pairs.append(pl)
+    for wall, wl in zip(geometry, wall_lists):
+        f, t, wl = wall_forces(params, config, p, wall, wl, dt)
+        force, torque = force + f, torque + t
+        new_walls.append(wl)
+    active = p.active[:, None]
+    return ForceResult(
+        jnp.where(active, force, 0.0),
+        jnp.where(active, torque, 0.0),
+        tuple(new_pairs),
+        tuple(new_walls),
+    )

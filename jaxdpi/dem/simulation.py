@@ -1,0 +1,314 @@
+"""Host driver: allocation, validation, chunked runs, rebuilds, overflow and NaN checks.
+
+``Simulation`` is the user-facing object; everything it runs is the pure, jit-compiled
+code in :mod:`jaxdpi.dem.integrate`. Between compiled chunks (never inside ``jit``) it
+rebuilds neighbour lists, reallocates lists that overflowed, checks the state for
+NaN/Inf and reports progress.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxdpi.dem import integrate
+from jaxdpi.dem.integrate import DEMState
+from jaxdpi.dem.neighbors import (
+    _resize,
+    allocate_pair_lists,
+    allocate_wall_lists,
+    grow_until_fits,
+    grow_wall_until_fits,
+    resize_wall_list,
+)
+from jaxdpi.dem.params import DEMConfig, DEMParams, validate_params
+from jaxdpi.dem.particles import Particles
+from jaxdpi.dem.timestep import check_time_step
+from jaxdpi.progress import Progress
+
+
+class NonFiniteStateError(FloatingPointError):
+    """The state holds NaN or Inf (reports step, batch member and particle)."""
+
+
+def broadcast_params(params: DEMParams, batch: int, **overrides) -> DEMParams:
+    """A batch of ``batch`` parameter sets: every leaf gets a leading axis.
+
+    ``overrides`` give per-member values, e.g. ``hamaker=jnp.logspace(-20, -19, 8)``.
+    """
+    def bcast(x):
+        return jnp.broadcast_to(x, (batch,) + jnp.shape(x))
+
+    out = jax.tree_util.tree_map(bcast, params)
+    for name, value in overrides.items():
+        value = jnp.asarray(value, jnp.float64)
+        old = getattr(params, name)
+        if value.shape[:1] != (batch,):
+            raise ValueError(f"override {name!r} must have leading dimension {batch}, got {value.shape}")
+        out = eqx.tree_at(lambda p, name=name: getattr(p, name), out, jnp.broadcast_to(value.reshape((batch,) + (1,) * jnp.ndim(old)), (batch,) + jnp.shape(old)))
+    return out
+
+
+def _max_relative_overlap(state: DEMState, geometry):
+    """Largest overlap / smaller radius over listed pairs and walls, with its location."""
+    p = state.particles
+    n = p.x.shape[0]
+    worst = jnp.zeros(())
+    where = jnp.array([-1, -1])
+    for pl in state.pair_lists:
+        valid = pl.i < n
+        d = jnp.linalg.norm(p.x[pl.i] - p.x[pl.j], axis=-1)
+        rel = (p.radius[pl.i] + p.radius[pl.j] - d) / jnp.minimum(p.radius[pl.i], p.radius[pl.j])
+        rel = jnp.where(valid, rel, -jnp.inf)
+        k = jnp.argmax(rel)
+        better = rel[k] > worst
+        worst = jnp.where(better, rel[k], worst)
+        where = jnp.where(better, jnp.array([pl.i[k], pl.j[k]]), where)
+    for w, wall in enumerate(geometry):
+        d, _ = wall.distance(p.x)
+        rel = jnp.where(jnp.isfinite(d) & p.active, (p.radius - d) / p.radius, -jnp.inf)
+        k = jnp.argmax(rel)
+        better = rel[k] > worst
+        worst = jnp.where(better, rel[k], worst)
+        where = jnp.where(better, jnp.array([k, -2 - w]), where)
+    return worst, where
+
+
+class Simulation:
+    """A DEM system: particles' layout, walls, parameters, static config and time step.
+
+    Args:
+        particles: Particles fixing the layout (species, sizes) used for allocation.
+        params: DEMParams (default: the paper's Table 2).
+        walls: tuple of wall objects (see :mod:`jaxdpi.dem.walls`).
+        config: DEMConfig.
+        dt: time step (s); None picks the advisor's recommended value.
+        max_speed: largest impact speed expected (m/s), for the time-step check.
+        overlap_tolerance: largest initial overlap allowed, as a fraction of the smaller
+            radius of the pair (walls: of the particle radius).
+
+    Raises:
+        ValueError / UnsafeTimeStepError for bad input, naming the parameter.
+    """
+
+    def __init__(
+        self,
+        particles: Particles,
+        params: DEMParams | None = None,
+        walls=(),
+        config: DEMConfig = DEMConfig(),
+        dt=None,
+        max_speed=1.0,
+        overlap_tolerance=0.01,
+    ):
+        self.params = DEMParams.create() if params is None else params
+        validate_params(self.params)
+        self.timing = check_time_step(
+            dt if dt is not None else 1e-300, particles, self.params, max_speed
+        )
+        self.dt = float(self.timing["recommended_dt"] if dt is None else dt)
+        if not overlap_tolerance >= 0:
+            raise ValueError(f"overlap_tolerance must be >= 0, got {overlap_tolerance}")
+        self.particles = particles
+        self.walls = tuple(walls)
+        self.config = config
+        self.overlap_tolerance = float(overlap_tolerance)
+        self._advance = jax.jit(integrate.advance, static_argnums=(1,))
+        self._advance_batch = jax.jit(
+            jax.vmap(integrate.advance, in_axes=(0, None, None, 0, 0, None)), static_argnums=(1,)
+        )
+        self._rebuild = jax.jit(integrate.rebuild_lists)
+        self._rebuild_batch = jax.jit(jax.vmap(integrate.rebuild_lists, in_axes=(None, 0)))
+        self._refresh = jax.jit(integrate.refresh_forces, static_argnums=(1,))
+        self._overlap = jax.jit(_max_relative_overlap)
+
+    # ------------------------------------------------------------------ set-up
+    @property
+    def reach(self) -> float:
+        return self.config.cohesion_range if self.config.cohesion else 0.0
+
+    def init_state(self, particles: Particles | None = None, params=None) -> DEMState:
+        """Allocate lists, check initial overlaps and compute the initial forces."""
+        p = self.particles if particles is None else particles
+        params = self.params if params is None else params
+        lists = allocate_pair_lists(
+            p,
+            interactions=self.config.interactions,
+            reach=self.reach,
+            skin=self.config.skin,
+            method=self.config.neighbor_method,
+            margin=self.config.capacity_margin,
+        )
+        wall_lists = tuple(
+            allocate_wall_lists(
+                p,
+                (wall,),
+                reach=self.config.cohesion_range if wall.cohesive else 0.0,
+                skin=self.config.skin,
+                margin=self.config.capacity_margin,
+            )[0]
+            for wall in self.walls
+        )
+        n = p.x.shape[0]
+        state = DEMState(
+            particles=p,
+            force=jnp.zeros((n, 3)),
+            torque=jnp.zeros((n, 3)),
+            pair_lists=lists,
+            wall_lists=wall_lists,
+            x_build=p.x,
+            external_force=jnp.zeros((n, 3)),
+            step=jnp.zeros((), jnp.int64),
+            time=jnp.zeros(()),
+            overflow=jnp.zeros((), bool),
+        )
+        self._check_overlaps(state)
+        return self._refresh(params, self.config, self.walls, state, self.dt)
+
+    def init_batch(self, particles_list, params_batch=None) -> DEMState:
+        """Stacked states for a batch: one Particles per member (same species layout).
+
+        Lists get the capacity the most demanding member needs.
+        """
+        particles_list = list(particles_list)
+        ref = np.asarray(particles_list[0].species)
+        for k, p in enumerate(particles_list):
+            if not np.array_equal(np.asarray(p.species), ref):
+                raise ValueError(f"batch member {k} has a different species layout from member 0")
+        states = [self.init_state(p, None) for p in particles_list]
+        # Common static sizes: the largest capacity among members.
+        sizes = [(max(s.pair_lists[k].capacity for s in states), max(s.pair_lists[k].per_cell for s in states)) for k in range(len(states[0].pair_lists))]
+        states = [
+            eqx.tree_at(
+                lambda s: s.pair_lists,
+                s,
+                tuple(
+                    grow_until_fits(_resize(pl, s.particles.x.shape[0], cap, pc), s.particles, 1.0)
+                    for pl, (cap, pc) in zip(s.pair_lists, sizes)
+                ),
+            )
+            for s in states
+        ]
+        wall_sizes = [max(s.wall_lists[k].capacity for s in states) for k in range(len(self.walls))]
+        states = [
+            eqx.tree_at(
+                lambda s: s.wall_lists,
+                s,
+                tuple(
+                    grow_wall_until_fits(resize_wall_list(wl, s.particles.x.shape[0], cap), wall, s.particles, 1.0)
+                    for wl, wall, cap in zip(s.wall_lists, self.walls, wall_sizes)
+                ),
+            )
+            for s in states
+        ]
+        stacked = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *states)
+        if params_batch is not None:
+            stacked = jax.jit(jax.vmap(integrate.refresh_forces, in_axes=(0, None, None, 0, None)), static_argnums=(1,))(
+                params_batch, self.config, self.walls, stacked, self.dt
+            )
+        return stacked
+
+    def _check_overlaps(self, state):
+        worst, where = self._overlap(state, self.walls)
+        worst = float(worst)
+        if worst > self.overlap_tolerance:
+            i, j = (int(v) for v in where)
+            other = f"particle {j}" if j >= 0 else f"wall {-2 - j}"
+            raise ValueError(
+                f"initial overlap between particle {i} and {other} is {worst:.3g} of the smaller "
+                f"radius; overlap_tolerance allows {self.overlap_tolerance:.3g}"
+            )
+
+    # ------------------------------------------------------------------ running
+    def run(self, state: DEMState, n_steps: int, params=None, chunk_steps=5000, progress=False, label="dem"):
+        """Advance ``state`` by ``n_steps`` steps (host-driven chunks)."""
+        params = self.params if params is None else params
+        return self._drive(state, n_steps, params, False, chunk_steps, progress, label)
+
+    def run_batch(self, states: DEMState, n_steps: int, params_batch, chunk_steps=5000, progress=False, label="dem batch"):
+        """Advance a stacked batch of states (see :meth:`init_batch`) with batched params."""
+        validate_params(params_batch)
+        return self._drive(states, n_steps, params_batch, True, chunk_steps, progress, label)
+
+    def _drive(self, state, n_steps, params, batched, chunk_steps, progress, label):
+        n_steps = int(n_steps)
+        if n_steps < 0:
+            raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+        start = np.asarray(state.step).copy()
+        target = start + n_steps
+        last_rebuild_step = np.full_like(start, -1)
+        with Progress(n_steps, label, enabled=progress) as bar:
+            while True:
+                steps = np.asarray(state.step)
+                remaining = target - steps
+                if np.all(remaining <= 0):
+                    break
+                todo = np.minimum(remaining, chunk_steps)
+                if batched:
+                    state, stopped = self._advance_batch(params, self.config, self.walls, state, jnp.asarray(todo), self.dt)
+                else:
+                    state, stopped = self._advance(params, self.config, self.walls, state, int(todo), self.dt)
+                self.check_finite(state)
+                stopped = np.asarray(stopped)
+                if np.any(stopped):
+                    steps = np.asarray(state.step)
+                    stalled = stopped & (steps == last_rebuild_step)
+                    if np.any(stalled):
+                        raise RuntimeError(
+                            "a particle moved more than skin/2 "
+                            f"({self.config.skin / 2:.3g} m) in one step at step {int(steps[stalled].ravel()[0])}: "
+                            "the time step is too large for the velocities, or increase DEMConfig.skin"
+                        )
+                    state = self.rebuild(state, batched)
+                    last_rebuild_step = np.asarray(state.step).copy()
+                bar.update(int(np.min(np.asarray(state.step) - start)))
+        return state
+
+    def rebuild(self, state: DEMState, batched=False) -> DEMState:
+        """Rebuild all lists at the current positions, reallocating any that overflow."""
+        new = (self._rebuild_batch if batched else self._rebuild)(self.walls, state)
+        if not bool(np.any(np.asarray(new.overflow))):
+            return new
+        margin = self.config.capacity_margin
+        grown = tuple(
+            grow_until_fits(pl, state.particles, margin, batched=batched) for pl in state.pair_lists
+        )
+        grown_walls = tuple(
+            grow_wall_until_fits(wl, wall, state.particles, margin, batched=batched)
+            for wl, wall in zip(state.wall_lists, self.walls)
+        )
+        return eqx.tree_at(
+            lambda s: (s.pair_lists, s.wall_lists, s.x_build, s.overflow),
+            state,
+            (grown, grown_walls, state.particles.x, jnp.zeros_like(state.overflow)),
+        )
+
+    def check_finite(self, state: DEMState):
+        """Raise NonFiniteStateError naming the step, batch member and particle."""
+        p = state.particles
+        for name, arr in (("x", p.x), ("v", p.v), ("omega", p.omega)):
+            a = np.asarray(arr)
+            bad = ~np.all(np.isfinite(a), axis=-1)
+            if np.any(bad):
+                idx = np.argwhere(bad)[0]
+                step = np.asarray(state.step)[tuple(idx[:-1])] if idx.size > 1 else np.asarray(state.step)
+                member = f"batch member {tuple(int(v) for v in idx[:-1])}, " if idx.size > 1 else ""
+                raise NonFiniteStateError(
+                    f"non-finite {name} at step {int(step)}: {member}particle {int(idx[-1])}"
+                )
+
+    # ------------------------------------------------------------------ differentiable
+    def rollout_fn(self, n_steps: int, chunk: int = 100):
+        """Pure ``f(params, state) -> state`` for ``jit``/``grad``/``vmap`` (in-loop rebuilds).
+
+        After calling it, check ``state.overflow`` on the host; if True, call
+        :meth:`rebuild` on the initial state to grow the lists and run again.
+        """
+        config, walls, dt = self.config, self.walls, self.dt
+
+        def f(params, state):
+            return integrate.rollout(params, config, walls, state, n_steps, dt, chunk)
+
+        return f
