@@ -159,6 +159,7 @@ def rollout(params, config: DEMConfig, geometry, state: DEMState, n_steps: int, 
         return jax.lax.scan(one, s, None, length=chunk)[0], None
 
     n_chunks, rest = divmod(int(n_steps), int(chunk))
+    state = refresh_forces(params, config, geometry, state, dt)  # forces for these params
     state = jax.lax.scan(chunk_fn, state, None, length=n_chunks)[0]
     if rest:
         state = jax.lax.scan(one, state, None, length=rest)[0]

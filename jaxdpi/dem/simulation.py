@@ -122,6 +122,9 @@ class Simulation:
         self._rebuild = jax.jit(integrate.rebuild_lists)
         self._rebuild_batch = jax.jit(jax.vmap(integrate.rebuild_lists, in_axes=(None, 0)))
         self._refresh = jax.jit(integrate.refresh_forces, static_argnums=(1,))
+        self._refresh_batch = jax.jit(
+            jax.vmap(integrate.refresh_forces, in_axes=(0, None, None, 0, None)), static_argnums=(1,)
+        )
         self._overlap = jax.jit(_max_relative_overlap)
 
     # ------------------------------------------------------------------ set-up
@@ -205,9 +208,7 @@ class Simulation:
         ]
         stacked = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *states)
         if params_batch is not None:
-            stacked = jax.jit(jax.vmap(integrate.refresh_forces, in_axes=(0, None, None, 0, None)), static_argnums=(1,))(
-                params_batch, self.config, self.walls, stacked, self.dt
-            )
+            stacked = self._refresh_batch(params_batch, self.config, self.walls, stacked, self.dt)
         return stacked
 
     def _check_overlaps(self, state):
@@ -236,6 +237,12 @@ class Simulation:
         n_steps = int(n_steps)
         if n_steps < 0:
             raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+        # The stored forces belong to whatever parameters made them; recompute them with
+        # these parameters so the first half kick is consistent (a no-op otherwise).
+        if batched:
+            state = self._refresh_batch(params, self.config, self.walls, state, self.dt)
+        else:
+            state = self._refresh(params, self.config, self.walls, state, self.dt)
         start = np.asarray(state.step).copy()
         target = start + n_steps
         last_rebuild_step = np.full_like(start, -1)

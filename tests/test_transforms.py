@@ -1,0 +1,88 @@
+"""jit / vmap / grad behaviour of the DEM."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from dem_cases import R_API, no_gravity_params, sphere_on_wall, with_params
+from jaxdpi.dem import broadcast_params
+
+
+def _cohesive_wall_case(n_speed=0.2):
+    params = no_gravity_params(hamaker=1e-19, hamaker_wall=1e-19)
+    return sphere_on_wall(n_speed, params=params, gap=2e-9, dt=1e-9, cohesive=True)
+
+
+def test_vmap_over_eight_hamaker_constants_matches_individual_runs():
+    sim, st = _cohesive_wall_case()
+    hamakers = jnp.logspace(-21, -18, 8)
+    batch = broadcast_params(sim.params, 8, hamaker_wall=hamakers)
+    states = sim.init_batch([sim.particles] * 8, batch)
+    out = sim.run_batch(states, 600, batch)
+    vz = np.asarray(out.particles.v[:, 0, 2])
+    # The batch is one compiled program; each member equals its own unbatched run.
+    for k in (0, 5, 7):
+        single = sim.run(st, 600, params=with_params(sim.params, hamaker_wall=hamakers[k]))
+        assert vz[k] == pytest.approx(float(single.particles.v[0, 2]), rel=1e-12, abs=1e-15)
+    # Stronger cohesion, slower rebound (monotone in A), the strongest sticks.
+    assert np.all(np.diff(vz) < 0)
+
+
+def test_grad_of_rebound_speed_wrt_hamaker_matches_finite_differences():
+    sim, st = _cohesive_wall_case(0.2)
+    roll = jax.jit(sim.rollout_fn(1200, chunk=100))
+
+    def rebound(a):
+        out = roll(with_params(sim.params, hamaker_wall=a), st)
+        return out.particles.v[0, 2]
+
+    a0 = 1e-19
+    g = float(jax.grad(rebound)(jnp.asarray(a0)))
+    h = 1e-3 * a0
+    fd = float((rebound(a0 + h) - rebound(a0 - h)) / (2 * h))
+    assert g < 0 and np.isfinite(g)
+    assert g == pytest.approx(fd, rel=0.01)
+    assert not bool(roll(sim.params, st).overflow)
+
+
+def test_grad_finite_at_contact_onset():
+    """Gradient wrt the approach speed of a run that ends right as contact starts."""
+    sim, st = sphere_on_wall(0.5, params=no_gravity_params(hamaker=0.0), gap=1e-9, dt=1e-9)
+    roll = sim.rollout_fn(3, chunk=3)
+
+    def z_final(v0):
+        s = eqx.tree_at(lambda s: s.particles.v, st, st.particles.v.at[0, 2].set(-v0))
+        return roll(sim.params, s).particles.x[0, 2]
+
+    g = jax.grad(z_final)(0.5)
+    assert np.isfinite(float(g))
+
+
+def test_new_parameter_values_do_not_recompile():
+    sim, st = _cohesive_wall_case()
+    traces = []
+
+    def f(params, state):
+        traces.append(1)
+        return sim.rollout_fn(50, chunk=50)(params, state)
+
+    jf = jax.jit(f)
+    jf(sim.params, st).particles.x.block_until_ready()
+    jf(with_params(sim.params, hamaker_wall=3e-20, restitution_wall=0.7, mu_s_wall=0.3), st)
+    assert len(traces) == 1
+    # The host driver reuses its compiled chunk for new parameter values too.
+    sim.run(st, 10)
+    n_before = sim._advance._cache_size()
+    sim.run(st, 10, params=with_params(sim.params, hamaker_wall=2e-19))
+    assert sim._advance._cache_size() == n_before
+
+
+def test_jit_step_is_pure_and_repeatable():
+    sim, st = _cohesive_wall_case()
+    a = sim.run(st, 100)
+    b = sim.run(st, 100)
+    np.testing.assert_array_equal(np.asarray(a.particles.x), np.asarray(b.particles.x))
+    assert float(a.particles.x[0, 2]) != float(st.particles.x[0, 2])
+    assert R_API > 0
