@@ -13,9 +13,9 @@ LOG = """\
 LAMMPS (29 Sep 2021 - Update 2)
 units           si
 run             ${nsteps}
-Step Atoms c_ke c_cnavg CPU 
-       0    13100 3.5739543e-09    1.9847328            0 
-    2000    13100 3.5739389e-09    1.9847328    5.0231995 
+Step Atoms c_ke c_cnavg CPU
+       0    13100 3.5739543e-09    1.9847328            0
+    2000    13100 3.5739389e-09    1.9847328    5.0231995
 Loop time of 5.02324 on 1 procs for 2000 steps with 13100 atoms
 
 100.0% CPU use with 1 MPI tasks x 1 OpenMP threads

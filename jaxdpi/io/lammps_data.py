@@ -30,6 +30,9 @@ __all__ = ["read_lammps_data"]
 _HEADER_COUNT = re.compile(r"^(\d+)\s+(atoms|atom types)$")
 _HEADER_BOUNDS = re.compile(r"^(\S+)\s+(\S+)\s+(xlo xhi|ylo yhi|zlo zhi)$")
 _HEADER_TILT = re.compile(r"^(\S+)\s+(\S+)\s+(\S+)\s+xy xz yz$")
+_HEADER_OTHER = re.compile(
+    r"^\d+\s+(bonds|angles|dihedrals|impropers|ellipsoids|lines|triangles|bodies)$"
+)
 _ALLOWED_SECTIONS = {"Atoms", "Velocities", "Masses"}
 
 
@@ -107,7 +110,7 @@ def read_lammps_data(path: str | os.PathLike) -> dict:
                 tilt = np.array([float(m.group(k)) for k in (1, 2, 3)])
             except ValueError:
                 raise err(i + 1, "bad tilt factors") from None
-        elif re.match(r"^\d+\s+(bonds|angles|dihedrals|impropers|ellipsoids|lines|triangles|bodies)$", s):
+        elif _HEADER_OTHER.match(s):
             if int(s.split()[0]) != 0:
                 raise err(i + 1, "unsupported header entry for atom_style sphere")
         elif re.match(r"^\d+\s+\w+ types$", s) or re.match(r"^\d+\s+extra \w+ per atom$", s):
