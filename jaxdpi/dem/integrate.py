@@ -123,7 +123,8 @@ def verlet_step(params: DEMParams, config: DEMConfig, geometry, state: DEMState,
 
 
 def advance(params, config: DEMConfig, geometry, state: DEMState, n_steps, dt):
-    """Take up to ``n_steps`` steps, stopping early when the lists need a rebuild.
+    """Take up to ``n_steps`` steps, stopping early when the lists need a rebuild (or
+    the state stopped being finite).
 
     Returns:
         (state, stopped): ``stopped`` is True when the loop ended because a rebuild is
@@ -132,7 +133,9 @@ def advance(params, config: DEMConfig, geometry, state: DEMState, n_steps, dt):
     target = state.step + n_steps
 
     def cond(s):
-        return (s.step < target) & ~needs_rebuild(config, s, dt)
+        # Stopping at the first non-finite state lets the host report the exact step.
+        finite = jnp.isfinite(jnp.sum(s.particles.x) + jnp.sum(s.particles.v) + jnp.sum(s.particles.omega))
+        return (s.step < target) & finite & ~needs_rebuild(config, s, dt)
 
     def body(s):
         return verlet_step(params, config, geometry, s, dt)

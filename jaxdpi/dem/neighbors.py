@@ -99,8 +99,9 @@ def _candidates_cell(pl: PairList, x, active):
     nb_key = _cell_hash(cq[:, None, :] + _OFFSETS[None, :, :])  # (Nq, 27)
     start = jnp.searchsorted(sorted_key, nb_key.ravel(), side="left").reshape(nb_key.shape)
     slot = start[..., None] + jnp.arange(pl.per_cell)  # (Nq, 27, M)
+    inside = slot < pl.target.shape[0]  # clamped slots would repeat the last target
     slot = jnp.minimum(slot, pl.target.shape[0] - 1)
-    hit = sorted_key[slot] == nb_key[..., None]
+    hit = inside & (sorted_key[slot] == nb_key[..., None])
     cand = jnp.where(hit, sorted_target[slot], -1)
     return cand.reshape(pl.query.shape[0], -1), max_occ
 

@@ -126,6 +126,8 @@ class Simulation:
             jax.vmap(integrate.refresh_forces, in_axes=(0, None, None, 0, None)), static_argnums=(1,)
         )
         self._overlap = jax.jit(_max_relative_overlap)
+        self.rebuild_count = 0  # host-side list rebuilds so far (diagnostics)
+        self.regrow_count = 0  # rebuilds that had to enlarge a list
 
     # ------------------------------------------------------------------ set-up
     @property
@@ -275,9 +277,11 @@ class Simulation:
 
     def rebuild(self, state: DEMState, batched=False) -> DEMState:
         """Rebuild all lists at the current positions, reallocating any that overflow."""
+        self.rebuild_count += 1
         new = (self._rebuild_batch if batched else self._rebuild)(self.walls, state)
         if not bool(np.any(np.asarray(new.overflow))):
             return new
+        self.regrow_count += 1
         margin = self.config.capacity_margin
         grown = tuple(
             grow_until_fits(pl, state.particles, margin, batched=batched) for pl in state.pair_lists
