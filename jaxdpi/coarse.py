@@ -91,3 +91,25 @@ def parcel_system(radius, species, n_per_parcel_by_species):
     if np.any(counts < 1):
         raise ValueError("primaries per parcel must be >= 1")
     return radius * counts ** (1.0 / 3.0), ParcelInfo(counts, radius.copy())
+
+
+def make_parcel_particles(x, primary_radius, density, species, n_per_parcel_by_species, v=None):
+    """Particles of a Discrete Parcel Method system.
+
+    Args:
+        x: (N,3) parcel centres (m). primary_radius: (N,) or scalar primary radius (m).
+        density: (N,) or scalar (kg/m^3). species: (N,) or scalar species codes.
+        n_per_parcel_by_species: e.g. ``{0: 3, 1: 3}`` primaries per parcel.
+        v: (N,3) velocities (m/s) or None.
+
+    Returns:
+        (Particles with radius r N^(1/3) and weight 1, ParcelInfo).
+    """
+    from jaxdpi.dem.particles import make_particles
+
+    x = np.asarray(x, float)
+    n = x.shape[0]
+    radius = np.broadcast_to(np.asarray(primary_radius, float), (n,))
+    species = np.broadcast_to(np.asarray(species), (n,))
+    radii, info = parcel_system(radius, species, n_per_parcel_by_species)
+    return make_particles(x, radii, density, species=species, v=v), info

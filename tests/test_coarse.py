@@ -93,3 +93,15 @@ def test_parcel_sizes_follow_paper():
     np.testing.assert_allclose(info.primaries_per_parcel, [3, 3])
     # A parcel of the same density carries exactly the mass of its primaries.
     assert (radii[0] / 35e-6) ** 3 == pytest.approx(3.0)
+
+
+def test_parcel_particles_carry_the_mass_of_their_primaries():
+    from jaxdpi.coarse import make_parcel_particles
+    from jaxdpi.dem.particles import make_particles
+
+    x = np.array([[0.0, 0, 0], [1e-4, 0, 0]])
+    parcels, info = make_parcel_particles(x, [35e-6, 2.5e-6], 1520.0, [0, 1], {0: 3, 1: 387 // 129})
+    primaries = make_particles(x, [35e-6, 2.5e-6], 1520.0, species=[0, 1])
+    np.testing.assert_allclose(np.asarray(parcels.total_mass), 3 * np.asarray(primaries.total_mass), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(parcels.weight), 1.0)
+    np.testing.assert_allclose(info.primary_radius, [35e-6, 2.5e-6])

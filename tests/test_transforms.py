@@ -86,3 +86,24 @@ def test_jit_step_is_pure_and_repeatable():
     np.testing.assert_array_equal(np.asarray(a.particles.x), np.asarray(b.particles.x))
     assert float(a.particles.x[0, 2]) != float(st.particles.x[0, 2])
     assert R_API > 0
+
+
+def test_batched_run_with_rebuilds_at_different_times_matches_single_runs():
+    """Members need list rebuilds at different steps (different speeds, small skin);
+    the frozen-member while loop must still give each member its own exact run."""
+    from dem_cases import sphere_on_wall as make
+    from jaxdpi.dem import DEMConfig
+
+    speeds = [0.05, 0.2, 0.35, 0.5]
+    sims = [make(s, gap=20e-9, dt=1e-9, config=DEMConfig(skin=4e-8)) for s in speeds]
+    sim = sims[0][0]
+    params = sim.params
+    batch = broadcast_params(params, len(speeds))
+    states = sim.init_batch([s.particles for s, _ in sims], batch)
+    out = sim.run_batch(states, 400, batch, chunk_steps=150)
+    assert sim.rebuild_count > 3
+    for k, (s_k, st_k) in enumerate(sims):
+        single = s_k.run(st_k, 400)
+        np.testing.assert_allclose(np.asarray(out.particles.x[k]), np.asarray(single.particles.x), rtol=1e-13)
+        np.testing.assert_allclose(np.asarray(out.particles.v[k]), np.asarray(single.particles.v), rtol=1e-10, atol=1e-12)
+    assert float(out.particles.v[3, 0, 2]) > 0  # the fastest one has bounced
