@@ -46,13 +46,14 @@ def _segment_sum(values, idx, n, sorted_):
     return jax.ops.segment_sum(values, idx, num_segments=n, indices_are_sorted=sorted_)
 
 
-def pair_forces(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList, dt):
-    """Forces (N,3), torques (N,3) and the updated list for one PairList."""
+def _pair_terms(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList, i, j, xi, roll, dt):
+    """Per-pair force on i (P,3), torques on i and j (P,3) and new histories (P,3).
+
+    Everything is already multiplied by the representative weight max(w_i, w_j).
+    """
     n = p.x.shape[0]
-    i, j = pl.i, pl.j
     valid = i < n
-    xi_, xj_ = p.x[i], p.x[j]
-    dx = xi_ - xj_
+    dx = p.x[i] - p.x[j]
     dist2 = jnp.sum(dx * dx, axis=-1)
     dist = jnp.sqrt(jnp.where(valid, dist2, 1.0))  # empty slots: i = j (clamped gather)
     nrm = dx / dist[:, None]
@@ -81,8 +82,8 @@ def pair_forces(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList
         beta=mat.damping_beta(params.restitution),
         mu_s=params.mu_s / theta,
         mu_r=params.mu_r / theta,
-        xi=pl.xi,
-        roll=pl.roll,
+        xi=xi,
+        roll=roll,
         dt=dt,
         rolling_model=config.rolling_model,
     )
@@ -104,10 +105,16 @@ def pair_forces(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList
     f = w[:, None] * force_i
     t_i = w[:, None] * contact.torque_i + w_roll[:, None] * contact.rolling_torque_i
     t_j = w[:, None] * contact.torque_j - w_roll[:, None] * contact.rolling_torque_i
-    force = _segment_sum(f, i, n, True) - _segment_sum(f, j, n, False)
-    torque = _segment_sum(t_i, i, n, True) + _segment_sum(t_j, j, n, False)
-    new_pl = eqx.tree_at(lambda q: (q.xi, q.roll), pl, (contact.xi, contact.roll))
-    return force, torque, new_pl
+    return f, t_i, t_j, contact.xi, contact.roll
+
+
+def pair_forces(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList, dt):
+    """Forces (N,3), torques (N,3) and the updated list for one PairList."""
+    n = p.x.shape[0]
+    f, t_i, t_j, xi, roll = _pair_terms(params, config, p, pl, pl.i, pl.j, pl.xi, pl.roll, dt)
+    force = _segment_sum(f, pl.i, n, True) - _segment_sum(f, pl.j, n, False)
+    torque = _segment_sum(t_i, pl.i, n, True) + _segment_sum(t_j, pl.j, n, False)
+    return force, torque, eqx.tree_at(lambda q: (q.xi, q.roll), pl, (xi, roll))
 
 
 def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, wall, wl: WallList, dt):
