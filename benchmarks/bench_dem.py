@@ -33,12 +33,22 @@ HERE = Path(__file__).resolve().parent
 
 
 def _parse(argv):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--workloads", default="b,a", help="comma list of b (agglomerates), a (packing)")
-    ap.add_argument("--nsteps", type=int, default=2000, help="timed steps per run (LAMMPS default 2000)")
-    ap.add_argument("--core", type=int, default=0, help="CPU core to pin both codes to (-1: no pinning)")
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--workloads", default="b,a", help="comma list of b (agglomerates), a (packing)"
+    )
+    ap.add_argument(
+        "--nsteps", type=int, default=2000, help="timed steps per run (LAMMPS default 2000)"
+    )
+    ap.add_argument(
+        "--core", type=int, default=0, help="CPU core to pin both codes to (-1: no pinning)"
+    )
     ap.add_argument("--repeats", type=int, default=3, help="timed repeats; the median is reported")
-    ap.add_argument("--no-lammps", action="store_true", help="skip LAMMPS even when lmp is available")
+    ap.add_argument(
+        "--no-lammps", action="store_true", help="skip LAMMPS even when lmp is available"
+    )
     ap.add_argument("--anchors", default=None, help="folder with the LAMMPS anchor inputs")
     return ap.parse_args(argv)
 
@@ -50,11 +60,17 @@ def load_system(workload, anchor_dir):
     from jaxdpi.dem import DEMConfig, DEMParams, box_walls, make_particles
     from jaxdpi.io.lammps_data import read_lammps_data
 
-    data = read_lammps_data(Path(anchor_dir) / ("b_agglom.data" if workload == "b" else "a_packed.data"))
+    data = read_lammps_data(
+        Path(anchor_dir) / ("b_agglom.data" if workload == "b" else "a_packed.data")
+    )
     # LAMMPS type 1 = carrier (70 um), type 2 = API (5 um).
     species = np.where(data["types"] == 2, 1, 0)
     particles = make_particles(
-        data["positions"], data["diameter"] / 2, data["density"], species=species, v=data["velocities"],
+        data["positions"],
+        data["diameter"] / 2,
+        data["density"],
+        species=species,
+        v=data["velocities"],
         omega=data["angular_velocities"],
     )
     box = data["box"]
@@ -79,7 +95,15 @@ def time_jaxdpi(workload, anchor_dir, nsteps, repeats):
     from jaxdpi.dem import Simulation
 
     particles, walls, config, params, dt, max_speed = load_system(workload, anchor_dir)
-    sim = Simulation(particles, params, walls=walls, config=config, dt=dt, max_speed=max_speed, overlap_tolerance=0.02)
+    sim = Simulation(
+        particles,
+        params,
+        walls=walls,
+        config=config,
+        dt=dt,
+        max_speed=max_speed,
+        overlap_tolerance=0.02,
+    )
     t0 = time.perf_counter()
     state = sim.init_state()
     warm = sim.run(state, max(nsteps // 4, 50))  # compiles the chunk, a rebuild, the checks
@@ -118,23 +142,34 @@ def main(argv=None) -> int:
     from lammps_reference import find_anchor_dir, lammps_available, run_lammps
 
     anchor_dir = find_anchor_dir(args.anchors)
-    print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), JAX {jax.__version__}, "
-          f"{platform.processor() or platform.machine()}, pinned core: {args.core}")
+    print(
+        f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), JAX {jax.__version__}, "
+        f"{platform.processor() or platform.machine()}, pinned core: {args.core}"
+    )
     use_lammps = not args.no_lammps and lammps_available()
     names = {"b": "agglomerates", "a": "packing"}
     results = []
     for w in [s.strip() for s in args.workloads.split(",") if s.strip()]:
         ours = time_jaxdpi(w, anchor_dir, args.nsteps, args.repeats)
-        print(f"({w}) {names[w]}: jaxdpi {ours['pps']:.3e} particle-steps/s (median of {args.repeats}, "
-              f"runs {[f'{v:.3e}' for v in ours['all']]}), {ours['seconds']:.2f} s for {args.nsteps} steps, "
-              f"{ours['rebuilds_per_run']} list rebuilds, pairs {ours['pairs']}, setup+compile {ours['setup_s']:.1f} s")
+        print(
+            f"({w}) {names[w]}: jaxdpi {ours['pps']:.3e} particle-steps/s (median of {args.repeats}, "
+            f"runs {[f'{v:.3e}' for v in ours['all']]}), {ours['seconds']:.2f} s for {args.nsteps} steps, "
+            f"{ours['rebuilds_per_run']} list rebuilds, pairs {ours['pairs']}, setup+compile {ours['setup_s']:.1f} s"
+        )
         results.append((f"{names[w]}_pps", ours["pps"]))
         if use_lammps:
-            lmp = run_lammps(w, nsteps=args.nsteps, core=None if args.core < 0 else args.core, repeats=args.repeats,
-                             anchor_dir=anchor_dir)
+            lmp = run_lammps(
+                w,
+                nsteps=args.nsteps,
+                core=None if args.core < 0 else args.core,
+                repeats=args.repeats,
+                anchor_dir=anchor_dir,
+            )
             ratio = ours["pps"] / lmp["particle_steps_per_s_median"]
-            print(f"({w}) {names[w]}: LAMMPS {lmp['particle_steps_per_s_median']:.3e} particle-steps/s "
-                  f"({lmp.get('model', '')}, {lmp.get('lammps_version', '')}); jaxdpi / LAMMPS = {ratio:.3f}")
+            print(
+                f"({w}) {names[w]}: LAMMPS {lmp['particle_steps_per_s_median']:.3e} particle-steps/s "
+                f"({lmp.get('model', '')}, {lmp.get('lammps_version', '')}); jaxdpi / LAMMPS = {ratio:.3f}"
+            )
             results.append((f"{names[w]}_lammps_pps", lmp["particle_steps_per_s_median"]))
             results.append((f"{names[w]}_ratio_vs_lammps", ratio))
         else:

@@ -30,14 +30,18 @@ def stats(path, skin):
         return np.bincount(i[mask], minlength=n) + np.bincount(j[mask], minlength=n)
 
     cn, cc = per_atom(nb), per_atom(ct)
-    print(f"{Path(path).name}: N={n}, neighbour pairs (skin {skin:g} m) {nb.sum()} -> "
-          f"{nb.sum() / n:.4f}/atom half list, {2 * nb.sum() / n:.4f}/atom full list; "
-          f"contacts {ct.sum()} -> mean coordination {2 * ct.sum() / n:.4f}")
+    print(
+        f"{Path(path).name}: N={n}, neighbour pairs (skin {skin:g} m) {nb.sum()} -> "
+        f"{nb.sum() / n:.4f}/atom half list, {2 * nb.sum() / n:.4f}/atom full list; "
+        f"contacts {ct.sum()} -> mean coordination {2 * ct.sum() / n:.4f}"
+    )
     for ty in np.unique(t):
         m = t == ty
-        print(f"   type {ty} (d={d['diameter'][m][0]:g} m, n={m.sum()}): neighbours mean "
-              f"{cn[m].mean():.2f} max {cn[m].max()}, contacts mean {cc[m].mean():.2f} "
-              f"max {cc[m].max()}")
+        print(
+            f"   type {ty} (d={d['diameter'][m][0]:g} m, n={m.sum()}): neighbours mean "
+            f"{cn[m].mean():.2f} max {cn[m].max()}, contacts mean {cc[m].mean():.2f} "
+            f"max {cc[m].max()}"
+        )
     tt = np.sort(np.stack([t[i], t[j]], 1), 1)
     types = np.unique(t)
     if len(types) > 1:
@@ -48,7 +52,10 @@ def stats(path, skin):
 
 
 if __name__ == "__main__":
-    anchors = Path(sys.argv[1]) if len(sys.argv) > 1 else (
-        Path(__file__).resolve().parent.parent.parent / "shared" / "anchors" / "lammps")
+    anchors = (
+        Path(sys.argv[1])
+        if len(sys.argv) > 1
+        else (Path(__file__).resolve().parent.parent.parent / "shared" / "anchors" / "lammps")
+    )
     for name, skin in CASES:
         stats(anchors / f"{name}.data", skin)

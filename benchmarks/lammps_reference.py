@@ -67,8 +67,9 @@ def lammps_available(lmp: str | None = None) -> bool:
     if exe is None:
         return False
     try:
-        p = subprocess.run([exe, "-h"], capture_output=True, text=True, timeout=60,
-                           stdin=subprocess.DEVNULL)
+        p = subprocess.run(
+            [exe, "-h"], capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL
+        )
     except (OSError, subprocess.SubprocessError):
         return False
     return p.returncode == 0 and "GRANULAR" in p.stdout
@@ -86,8 +87,9 @@ def find_anchor_dir(anchor_dir: str | os.PathLike | None = None) -> Path:
     for c in cands:
         if (c / "in.bench_a").is_file() and (c / "in.bench_b").is_file():
             return c
-    raise FileNotFoundError("LAMMPS anchor inputs not found; looked in: "
-                            + ", ".join(str(c) for c in cands))
+    raise FileNotFoundError(
+        "LAMMPS anchor inputs not found; looked in: " + ", ".join(str(c) for c in cands)
+    )
 
 
 def parse_log(text: str) -> dict:
@@ -103,7 +105,7 @@ def parse_log(text: str) -> dict:
         raise LammpsError("no 'Loop time of ...' line in the LAMMPS log")
     t, procs, steps, atoms = loops[-1]
     t, procs, steps, atoms = float(t), int(procs), int(steps), int(atoms)
-    tail = text[text.rfind("Loop time of"):]
+    tail = text[text.rfind("Loop time of") :]
 
     def last_num(pattern, conv=float):
         m = re.findall(pattern, tail, re.M)
@@ -140,10 +142,19 @@ def parse_log(text: str) -> dict:
     }
 
 
-def run_lammps(workload: str = "b", nsteps: int = 2000, model: str | None = None,
-               core: int | None = None, repeats: int = 3, *, nbr: str = "check",
-               anchor_dir: str | os.PathLike | None = None, lmp: str | None = None,
-               timeout: float | None = 1800.0, keep_dir: str | os.PathLike | None = None) -> dict:
+def run_lammps(
+    workload: str = "b",
+    nsteps: int = 2000,
+    model: str | None = None,
+    core: int | None = None,
+    repeats: int = 3,
+    *,
+    nbr: str = "check",
+    anchor_dir: str | os.PathLike | None = None,
+    lmp: str | None = None,
+    timeout: float | None = 1800.0,
+    keep_dir: str | os.PathLike | None = None,
+) -> dict:
     """Run an anchor workload ``repeats`` times and return the throughput figures.
 
     workload 'b' (agglomerates): model 'jkr' (default), 'dmt' or 'hertz'.
@@ -197,16 +208,26 @@ def run_lammps(workload: str = "b", nsteps: int = 2000, model: str | None = None
             if log.exists():
                 log.unlink()
             try:
-                p = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True,
-                                   timeout=timeout, stdin=subprocess.DEVNULL)
+                p = subprocess.run(
+                    cmd,
+                    cwd=tmp,
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    timeout=timeout,
+                    stdin=subprocess.DEVNULL,
+                )
             except subprocess.TimeoutExpired as e:
                 raise LammpsError(f"LAMMPS timed out after {timeout} s: {' '.join(cmd)}") from e
             text = log.read_text(errors="replace") if log.exists() else ""
             if keep_dir is not None and text:
                 Path(keep_dir).mkdir(parents=True, exist_ok=True)
                 (Path(keep_dir) / f"log.{workload}.{model}.{i}").write_text(text)
-            errs = [ln for ln in (text + "\n" + p.stdout + "\n" + p.stderr).splitlines()
-                    if ln.startswith("ERROR")]
+            errs = [
+                ln
+                for ln in (text + "\n" + p.stdout + "\n" + p.stderr).splitlines()
+                if ln.startswith("ERROR")
+            ]
             if p.returncode != 0 or errs:
                 msg = errs[0] if errs else (p.stderr.strip() or p.stdout.strip())[-500:]
                 raise LammpsError(f"LAMMPS failed (rc={p.returncode}): {msg}")
@@ -244,16 +265,24 @@ def run_lammps(workload: str = "b", nsteps: int = 2000, model: str | None = None
 
 def _report(label: str, r: dict) -> None:
     bd = ", ".join(f"{k} {v:.1f}%" for k, v in r["breakdown"].items())
-    print(f"{label}: {r['atoms']} atoms x {r['steps']} steps, LAMMPS {r['lammps_version']}, "
-          f"{r['procs']} proc(s), core {r['core']}")
-    print(f"  particle-steps/s median {r['particle_steps_per_s_median']:.4g}  "
-          f"(all: {', '.join(f'{x:.4g}' for x in r['all'])})")
-    print(f"  loop time median {r['loop_time_s']:.4g} s  "
-          f"(all: {', '.join(f'{x:.4g}' for x in r['loop_times_s'])})")
+    print(
+        f"{label}: {r['atoms']} atoms x {r['steps']} steps, LAMMPS {r['lammps_version']}, "
+        f"{r['procs']} proc(s), core {r['core']}"
+    )
+    print(
+        f"  particle-steps/s median {r['particle_steps_per_s_median']:.4g}  "
+        f"(all: {', '.join(f'{x:.4g}' for x in r['all'])})"
+    )
+    print(
+        f"  loop time median {r['loop_time_s']:.4g} s  "
+        f"(all: {', '.join(f'{x:.4g}' for x in r['loop_times_s'])})"
+    )
     print(f"  timing: {bd}")
-    print(f"  neighbor list builds {r['neighbor_list_builds']}, dangerous {r['dangerous_builds']}, "
-          f"ave neighs/atom {r['ave_neighs_per_atom']} (half list), "
-          f"total neighbors {r['total_neighbors']}")
+    print(
+        f"  neighbor list builds {r['neighbor_list_builds']}, dangerous {r['dangerous_builds']}, "
+        f"ave neighs/atom {r['ave_neighs_per_atom']} (half list), "
+        f"total neighbors {r['total_neighbors']}"
+    )
     print(f"  command: {r['command']}")
 
 

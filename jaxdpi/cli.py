@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Differentiable CFD-DEM simulation of dry powder inhaler dispersion.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module in _SUBCOMMANDS.items():
+    for module in _SUBCOMMANDS.values():
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as exc:

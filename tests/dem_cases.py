@@ -40,7 +40,17 @@ def record(sim: Simulation, state, n_steps, observe, params=None):
     return final, obs
 
 
-def sphere_on_wall(speed, *, radius=R_API, angle_deg=0.0, gap=1e-9, dt=2e-10, params=None, config=None, cohesive=False):
+def sphere_on_wall(
+    speed,
+    *,
+    radius=R_API,
+    angle_deg=0.0,
+    gap=1e-9,
+    dt=2e-10,
+    params=None,
+    config=None,
+    cohesive=False,
+):
     """One sphere approaching the plane z = 0 at ``speed`` (m/s) along a direction
     ``angle_deg`` from the wall normal."""
     a = np.deg2rad(angle_deg)
@@ -48,7 +58,9 @@ def sphere_on_wall(speed, *, radius=R_API, angle_deg=0.0, gap=1e-9, dt=2e-10, pa
     p = make_particles([[0.0, 0.0, radius + gap]], radius, species=1, v=v)
     params = no_gravity_params(hamaker=0.0) if params is None else params
     config = DEMConfig(skin=2e-6) if config is None else config
-    sim = Simulation(p, params, walls=(PlaneWall([0, 0, 0], [0, 0, 1], cohesive=cohesive),), config=config, dt=dt)
+    sim = Simulation(
+        p, params, walls=(PlaneWall([0, 0, 0], [0, 0, 1], cohesive=cohesive),), config=config, dt=dt
+    )
     return sim, sim.init_state()
 
 
@@ -65,4 +77,8 @@ def sphere_pair(speed, *, radius=R_API, gap=1e-9, dt=2e-10, params=None, config=
 
 def with_params(params, **values):
     names = tuple(values)
-    return eqx.tree_at(lambda p: tuple(getattr(p, k) for k in names), params, tuple(jnp.asarray(values[k], jnp.float64) for k in names))
+    return eqx.tree_at(
+        lambda p: tuple(getattr(p, k) for k in names),
+        params,
+        tuple(jnp.asarray(values[k], jnp.float64) for k in names),
+    )

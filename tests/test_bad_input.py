@@ -4,8 +4,8 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 from dem_cases import R_API, no_gravity_params, sphere_on_wall
+
 from jaxdpi.dem import (
     DEMConfig,
     DEMParams,
@@ -73,11 +73,16 @@ def test_bad_config_and_walls():
 def test_initial_overlap_beyond_tolerance_is_refused():
     x = [[0.0, 0.0, 0.0], [2 * R_API * 0.9, 0.0, 0.0]]
     p = make_particles(x, R_API, species=1)
-    with pytest.raises(ValueError, match="initial overlap between particle 0 and particle 1 is 0.2 of the smaller radius"):
+    with pytest.raises(
+        ValueError,
+        match="initial overlap between particle 0 and particle 1 is 0.2 of the smaller radius",
+    ):
         Simulation(p, no_gravity_params(), dt=2e-9).init_state()
     p = make_particles([[0.0, 0.0, 0.5 * R_API]], R_API, species=1)
     with pytest.raises(ValueError, match="particle 0 and wall 0"):
-        Simulation(p, no_gravity_params(), walls=(PlaneWall([0, 0, 0], [0, 0, 1]),), dt=2e-9).init_state()
+        Simulation(
+            p, no_gravity_params(), walls=(PlaneWall([0, 0, 0], [0, 0, 1]),), dt=2e-9
+        ).init_state()
 
 
 def test_unsafe_time_step_refused_with_safe_value():

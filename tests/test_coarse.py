@@ -3,9 +3,14 @@ momentum conservation with weighted API."""
 
 import numpy as np
 import pytest
-
 from dem_cases import R_API, R_CARRIER, no_gravity_params
-from jaxdpi.coarse import check_coarsening_factor, parcel_radius, parcel_system, representative_subset
+
+from jaxdpi.coarse import (
+    check_coarsening_factor,
+    parcel_radius,
+    parcel_system,
+    representative_subset,
+)
 from jaxdpi.dem import DEMConfig, Simulation, make_particles
 
 
@@ -55,13 +60,18 @@ def test_momentum_conserved_with_weighted_api():
         c = carriers[len(x) % 2]
         d = rng.normal(size=3)
         cand = c + (R_CARRIER + R_API + 1e-7) * d / np.linalg.norm(d)
-        gaps = [np.linalg.norm(cand - q) - R_API - (R_CARRIER if k < 2 else R_API) for k, q in enumerate(x)]
+        gaps = [
+            np.linalg.norm(cand - q) - R_API - (R_CARRIER if k < 2 else R_API)
+            for k, q in enumerate(x)
+        ]
         if min(gaps) > 0:
             x.append(cand)
     x = np.array(x)
     v = rng.normal(scale=0.2, size=x.shape)
     weights = [1, 1] + list(rng.choice([1, 5, 13, 26], size=12))
-    p = make_particles(x, [R_CARRIER] * 2 + [R_API] * 12, species=[0] * 2 + [1] * 12, weight=weights, v=v)
+    p = make_particles(
+        x, [R_CARRIER] * 2 + [R_API] * 12, species=[0] * 2 + [1] * 12, weight=weights, v=v
+    )
     sim = Simulation(p, no_gravity_params(hamaker=1e-19), config=DEMConfig(skin=2e-6), dt=2e-9)
     st = sim.init_state()
     p0 = np.asarray(st.particles.momentum())
@@ -102,6 +112,8 @@ def test_parcel_particles_carry_the_mass_of_their_primaries():
     x = np.array([[0.0, 0, 0], [1e-4, 0, 0]])
     parcels, info = make_parcel_particles(x, [35e-6, 2.5e-6], 1520.0, [0, 1], {0: 3, 1: 387 // 129})
     primaries = make_particles(x, [35e-6, 2.5e-6], 1520.0, species=[0, 1])
-    np.testing.assert_allclose(np.asarray(parcels.total_mass), 3 * np.asarray(primaries.total_mass), rtol=1e-12)
+    np.testing.assert_allclose(
+        np.asarray(parcels.total_mass), 3 * np.asarray(primaries.total_mass), rtol=1e-12
+    )
     np.testing.assert_allclose(np.asarray(parcels.weight), 1.0)
     np.testing.assert_allclose(info.primary_radius, [35e-6, 2.5e-6])

@@ -5,9 +5,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxdpi.dem.forces import cohesion_magnitude, hamaker_sphere_sphere, hamaker_sphere_wall, hertz_coefficients
-from jaxdpi.dem.softening import hamaker_potential
 from jaxdpi import materials as mat
+from jaxdpi.dem.forces import (
+    cohesion_magnitude,
+    hamaker_sphere_sphere,
+    hamaker_sphere_wall,
+    hertz_coefficients,
+)
+from jaxdpi.dem.softening import hamaker_potential
 
 A = 1e-19
 S_MIN = 1e-9
@@ -17,7 +22,9 @@ def numerical_force_from_potential(gap, r_i, r_j, h_rel=1e-5):
     """Independent reference: -dU/dz of Hamaker's (1937) sphere-sphere potential by a
     central difference (force magnitude dU/ds, attractive)."""
     h = gap * h_rel
-    return (hamaker_potential(A, gap + h, r_i, r_j) - hamaker_potential(A, gap - h, r_i, r_j)) / (2 * h)
+    return (hamaker_potential(A, gap + h, r_i, r_j) - hamaker_potential(A, gap - h, r_i, r_j)) / (
+        2 * h
+    )
 
 
 @pytest.mark.parametrize("r_i,r_j", [(2.5e-6, 35e-6), (2.5e-6, 2.5e-6), (1e-6, 35e-6)])
@@ -32,26 +39,38 @@ def test_hamaker_force_small_gap_limit():
     """For s << R the full law tends to A R* / (6 s^2) (Derjaguin limit)."""
     r_i, r_j, gap = 2.5e-6, 35e-6, 1e-10
     r_star = r_i * r_j / (r_i + r_j)
-    assert float(hamaker_sphere_sphere(A, gap, r_i, r_j)) == pytest.approx(A * r_star / (6 * gap**2), rel=1e-4)
+    assert float(hamaker_sphere_sphere(A, gap, r_i, r_j)) == pytest.approx(
+        A * r_star / (6 * gap**2), rel=1e-4
+    )
 
 
 def test_cohesion_saturates_below_s_min_and_cuts_off_at_r_star():
     r_i, r_j = 2.5e-6, 35e-6
     r_star = r_i * r_j / (r_i + r_j)
-    gaps = jnp.array([-5e-9, -1e-12, 0.0, 0.5e-9, 1e-9, 3e-9, 0.5 * r_star, 0.999 * r_star, r_star, 2 * r_star])
-    f = cohesion_magnitude(lambda a, s: hamaker_sphere_sphere(a, s, r_i, r_j), A, gaps, S_MIN, r_star, 1.0, 0.0, S_MIN)
+    gaps = jnp.array(
+        [-5e-9, -1e-12, 0.0, 0.5e-9, 1e-9, 3e-9, 0.5 * r_star, 0.999 * r_star, r_star, 2 * r_star]
+    )
+    f = cohesion_magnitude(
+        lambda a, s: hamaker_sphere_sphere(a, s, r_i, r_j), A, gaps, S_MIN, r_star, 1.0, 0.0, S_MIN
+    )
     f = np.asarray(f)
     saturated = float(hamaker_sphere_sphere(A, S_MIN, r_i, r_j))
     np.testing.assert_allclose(f[:5], saturated, rtol=1e-14)  # overlap, contact, below s_min
     for k in (5, 6, 7):
-        assert f[k] == pytest.approx(numerical_force_from_potential(float(gaps[k]), r_i, r_j), rel=1e-6)
+        assert f[k] == pytest.approx(
+            numerical_force_from_potential(float(gaps[k]), r_i, r_j), rel=1e-6
+        )
     assert f[8] == 0.0 and f[9] == 0.0
 
 
 def test_wall_cohesion_formula():
     r = 2.5e-6
     gaps = jnp.array([0.0, 2e-9, 1e-7, 1.1 * r])
-    f = np.asarray(cohesion_magnitude(lambda a, s: hamaker_sphere_wall(a, s, r), A, gaps, S_MIN, r, 1.0, 0.0, S_MIN))
+    f = np.asarray(
+        cohesion_magnitude(
+            lambda a, s: hamaker_sphere_wall(a, s, r), A, gaps, S_MIN, r, 1.0, 0.0, S_MIN
+        )
+    )
     expected = [A * r / (6 * S_MIN**2), A * r / (6 * 4e-18), A * r / (6 * 1e-14), 0.0]
     np.testing.assert_allclose(f, expected, rtol=1e-12)
 
@@ -73,6 +92,7 @@ def test_hertz_coefficients_match_formulas():
 
 def test_contact_onset_gradients_are_finite():
     """d/d(delta) of the coefficients stays finite at and below contact onset."""
+
     def kn_force(delta):
         c = hertz_coefficients(delta, 5e8, 2e8, 1e-6, 1e-13, -0.05)
         return jnp.sum(c.k_n * delta + c.gamma_n + c.k_t)

@@ -9,8 +9,8 @@ t_c = 2.9432 delta_max / v); rigid-body impact with Coulomb friction in gross sl
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 from dem_cases import R_API, no_gravity_params, record, sphere_on_wall, sphere_pair
+
 from jaxdpi import materials as mat
 from jaxdpi.dem import DEMConfig
 
@@ -28,7 +28,9 @@ def _elastic():
 def test_elastic_sphere_wall_impact_matches_hertz():
     v = 1.0
     sim, st = sphere_on_wall(v, params=_elastic(), gap=0.0, dt=1e-10)
-    final, (delta, fz) = record(sim, st, 1200, lambda s: (R_API - s.particles.x[0, 2], s.force[0, 2]))
+    final, (delta, fz) = record(
+        sim, st, 1200, lambda s: (R_API - s.particles.x[0, 2], s.force[0, 2])
+    )
     delta, fz = np.asarray(delta), np.asarray(fz)
     m = float(st.particles.mass[0])
     y_star = float(mat.effective_young(1e9, 0.35, 1e9, 0.35))
@@ -78,7 +80,14 @@ def test_oblique_wall_impact_gross_sliding_matches_coulomb_theory(angle):
     mu, e, v_n = 0.45, 0.85, 0.5
     speed = v_n / np.cos(np.deg2rad(angle))
     params = no_gravity_params(hamaker=0.0, mu_s=mu, mu_r=0.0)
-    sim, st = sphere_on_wall(speed, params=params, angle_deg=angle, gap=0.0, dt=2e-10, config=DEMConfig(skin=1e-5, rolling_model="none"))
+    sim, st = sphere_on_wall(
+        speed,
+        params=params,
+        angle_deg=angle,
+        gap=0.0,
+        dt=2e-10,
+        config=DEMConfig(skin=1e-5, rolling_model="none"),
+    )
     final = sim.run(st, 1500)
     v_t = speed * np.sin(np.deg2rad(angle))
     v_after = np.asarray(final.particles.v[0])
@@ -99,5 +108,7 @@ def test_gravity_free_fall():
     final = sim.run(st, 1000)
     t = 1e-6
     z0 = R_API + 1e-5
-    assert float(final.particles.x[0, 2]) == pytest.approx(z0 - 0.1 * t - 0.5 * 9.81 * t**2, rel=1e-12)
+    assert float(final.particles.x[0, 2]) == pytest.approx(
+        z0 - 0.1 * t - 0.5 * 9.81 * t**2, rel=1e-12
+    )
     assert float(jnp.abs(final.particles.v[0, 2] + 0.1 + 9.81 * t)) < 1e-12

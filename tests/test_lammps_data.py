@@ -43,9 +43,10 @@ def test_tiny_file_parse(tmp_path):
     np.testing.assert_array_equal(d["types"], [1, 2, 2])
     np.testing.assert_allclose(d["diameter"], [7e-5, 5e-6, 5e-6])
     np.testing.assert_allclose(d["density"], [1520.0, 1400.0, 1520.0])
-    np.testing.assert_allclose(d["positions"],
-                               [[1.0e-4, 1.1e-4, 1.2e-4], [2.0e-4, 2.1e-4, 2.2e-4],
-                                [3.0e-5, 2.0e-5, 1.0e-5]])
+    np.testing.assert_allclose(
+        d["positions"],
+        [[1.0e-4, 1.1e-4, 1.2e-4], [2.0e-4, 2.1e-4, 2.2e-4], [3.0e-5, 2.0e-5, 1.0e-5]],
+    )
     np.testing.assert_allclose(d["velocities"], [[1e-3, 0, 0], [0.1, 0.2, 0.3], [-0.5, 0, 0.5]])
     np.testing.assert_allclose(d["angular_velocities"], [[0, 0, -7], [4, 5, 6], [0, 0, 0]])
     assert d["has_velocities"]
@@ -67,8 +68,11 @@ def test_no_velocities_gives_zeros(tmp_path):
 @pytest.mark.parametrize(
     "old, new, match",
     [
-        ("1 1 7e-05 1520.0 1.0e-4 1.1e-4 1.2e-4 0 0 1", "1 1 7e-05 1520.0 1.0e-4 1.1e-4",
-         r":13: Atoms line has 6 columns"),
+        (
+            "1 1 7e-05 1520.0 1.0e-4 1.1e-4 1.2e-4 0 0 1",
+            "1 1 7e-05 1520.0 1.0e-4 1.1e-4",
+            r":13: Atoms line has 6 columns",
+        ),
         ("2 2 5e-06 1400 2.0e-4", "2 2 5e-06 abc 2.0e-4", r":14: cannot parse Atoms line"),
         ("3 atoms", "4 atoms", r"Atoms section has 3 lines but the header says 4"),
         ("3 -0.5 0 0.5 0 0 0", "3 -0.5 0 0.5 0 0", r":19: Velocities line has 6 columns"),

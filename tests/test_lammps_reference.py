@@ -1,4 +1,5 @@
 """benchmarks/lammps_reference.py: log parsing always; a short real run only where lmp exists."""
+
 import importlib.util
 from pathlib import Path
 
@@ -74,8 +75,10 @@ def _anchors_present():
     return True
 
 
-@pytest.mark.skipif(not (L.lammps_available() and _anchors_present()),
-                    reason="LAMMPS (lmp with GRANULAR) or the shared anchors not available")
+@pytest.mark.skipif(
+    not (L.lammps_available() and _anchors_present()),
+    reason="LAMMPS (lmp with GRANULAR) or the shared anchors not available",
+)
 def test_short_real_run():
     r = L.run_lammps("b", nsteps=20, model="jkr", core=None, repeats=1)
     assert r["atoms"] == 13100 and r["steps"] == 20

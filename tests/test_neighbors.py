@@ -3,8 +3,8 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 from dem_cases import R_API, R_CARRIER, no_gravity_params
+
 from jaxdpi.dem import DEMConfig, Simulation, make_particles
 from jaxdpi.dem.forces import hamaker_sphere_sphere
 
@@ -65,7 +65,9 @@ def test_every_pair_is_evaluated_after_overflow_and_growth(method):
     st = sim.rebuild(st)
     caps1 = [pl.capacity for pl in st.pair_lists]
     assert sim.regrow_count >= 1 and sum(caps1) > sum(caps0)
-    zero_v = eqx.tree_at(lambda s: (s.particles.v, s.particles.omega), st, (jnp.zeros_like(st.particles.v),) * 2)
+    zero_v = eqx.tree_at(
+        lambda s: (s.particles.v, s.particles.omega), st, (jnp.zeros_like(st.particles.v),) * 2
+    )
     forces = sim._refresh(params, cfg, (), zero_v, sim.dt).force
     ref = reference_static_forces(x1, np.asarray(p.radius), 1e-19, 1e-9)
     np.testing.assert_allclose(np.asarray(forces), ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
@@ -80,7 +82,12 @@ def test_cell_and_brute_lists_agree():
     for method in ("cell", "brute"):
         sim = Simulation(p, params, config=DEMConfig(neighbor_method=method), dt=2e-9)
         st = sim.init_state()
-        out.append(({(int(a), int(b)) for pl in st.pair_lists for a, b in zip(pl.i, pl.j) if a < 81}, st.force))
+        out.append(
+            (
+                {(int(a), int(b)) for pl in st.pair_lists for a, b in zip(pl.i, pl.j) if a < 81},
+                st.force,
+            )
+        )
     assert out[0][0] == out[1][0] and len(out[0][0]) > 5
     np.testing.assert_allclose(np.asarray(out[0][1]), np.asarray(out[1][1]), rtol=1e-12)
 
@@ -100,5 +107,33 @@ def test_history_survives_rebuilds():
     (fine, n_fine), (coarse, n_coarse) = results
     assert n_fine > 10 and n_coarse == 0
     assert float(jnp.max(jnp.abs(fine.pair_lists[0].xi))) > 0  # tangential spring loaded
-    np.testing.assert_allclose(np.asarray(fine.particles.x), np.asarray(coarse.particles.x), rtol=1e-13)
-    np.testing.assert_allclose(np.asarray(fine.particles.omega), np.asarray(coarse.particles.omega), rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(
+        np.asarray(fine.particles.x), np.asarray(coarse.particles.x), rtol=1e-13
+    )
+    np.testing.assert_allclose(
+        np.asarray(fine.particles.omega), np.asarray(coarse.particles.omega), rtol=1e-9, atol=1e-6
+    )
+
+
+def test_batched_lists_grow_when_one_member_overflows():
+    import equinox as eqx
+
+    x0 = _cloud(40, 50e-6, seed=4)
+    p = make_particles(x0, [R_CARRIER] + [R_API] * 40, species=[0] + [1] * 40)
+    params = no_gravity_params(hamaker=1e-19)
+    sim = Simulation(p, params, config=DEMConfig(capacity_margin=1.0), dt=2e-9)
+    from jaxdpi.dem import broadcast_params
+
+    batch = broadcast_params(params, 2)
+    states = sim.init_batch([p, p], batch)
+    squeezed = jnp.stack([jnp.asarray(x0), jnp.asarray(x0 * 0.6)])  # member 1 gets denser
+    states = eqx.tree_at(lambda s: s.particles.x, states, squeezed)
+    grown = sim.rebuild(states, batched=True)
+    assert sim.regrow_count == 1
+    assert sum(pl.capacity for pl in grown.pair_lists) > sum(pl.capacity for pl in states.pair_lists)
+    single = Simulation(p, params, config=DEMConfig(), dt=2e-9)
+    member = eqx.tree_at(lambda s: s.particles.x, single.init_state(), jnp.asarray(x0 * 0.6))
+    member = single.rebuild(member)
+    f_batch = sim._refresh_batch(batch, sim.config, (), grown, sim.dt).force[1]
+    f_single = single._refresh(params, single.config, (), member, single.dt).force
+    np.testing.assert_allclose(np.asarray(f_batch), np.asarray(f_single), rtol=1e-12, atol=1e-20)

@@ -33,7 +33,10 @@ def _work(params):
     r_star = R_I * R_J / (R_I + R_J)
     breaks = sorted({float(params.s_min), float(params.soft_gap)})
     edges = [0.0] + breaks + [1e-8, 1e-7, 1e-6, r_star]
-    return sum(quad(lambda s: _force(params, s), a, b, epsabs=0, epsrel=1e-11, limit=200)[0] for a, b in zip(edges[:-1], edges[1:]))
+    return sum(
+        quad(lambda s: _force(params, s), a, b, epsabs=0, epsrel=1e-11, limit=200)[0]
+        for a, b in zip(edges[:-1], edges[1:])
+    )
 
 
 @pytest.mark.parametrize("young_sim", [5e8, 1e8, 1e7])
@@ -46,7 +49,9 @@ def test_softened_contact_has_real_work_of_separation(young_sim):
     assert _work(soft) == pytest.approx(_work(real), rel=1e-6)
     # Continuity at s_S,min and the near-contact scaling by theta.
     s_soft = float(soft.soft_gap)
-    assert _force(soft, s_soft * (1 - 1e-9)) == pytest.approx(_force(soft, s_soft * (1 + 1e-9)), rel=1e-6)
+    assert _force(soft, s_soft * (1 - 1e-9)) == pytest.approx(
+        _force(soft, s_soft * (1 + 1e-9)), rel=1e-6
+    )
     assert _force(soft, 0.0) == pytest.approx(theta * _force(real, 0.0), rel=1e-12)
 
 

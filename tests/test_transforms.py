@@ -5,8 +5,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 from dem_cases import R_API, no_gravity_params, sphere_on_wall, with_params
+
 from jaxdpi.dem import broadcast_params
 
 
@@ -92,6 +92,7 @@ def test_batched_run_with_rebuilds_at_different_times_matches_single_runs():
     """Members need list rebuilds at different steps (different speeds, small skin);
     the frozen-member while loop must still give each member its own exact run."""
     from dem_cases import sphere_on_wall as make
+
     from jaxdpi.dem import DEMConfig
 
     speeds = [0.05, 0.2, 0.35, 0.5]
@@ -104,6 +105,10 @@ def test_batched_run_with_rebuilds_at_different_times_matches_single_runs():
     assert sim.rebuild_count > 3
     for k, (s_k, st_k) in enumerate(sims):
         single = s_k.run(st_k, 400)
-        np.testing.assert_allclose(np.asarray(out.particles.x[k]), np.asarray(single.particles.x), rtol=1e-13)
-        np.testing.assert_allclose(np.asarray(out.particles.v[k]), np.asarray(single.particles.v), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(
+            np.asarray(out.particles.x[k]), np.asarray(single.particles.x), rtol=1e-13
+        )
+        np.testing.assert_allclose(
+            np.asarray(out.particles.v[k]), np.asarray(single.particles.v), rtol=1e-10, atol=1e-12
+        )
     assert float(out.particles.v[3, 0, 2]) > 0  # the fastest one has bounced

@@ -83,13 +83,7 @@ def hamaker_sphere_sphere(hamaker, gap, r_i, r_j):
     two_sum = 2.0 * (r_i + r_j) + gap
     bracket = gap * two_sum / ((2.0 * r_i + gap) * (2.0 * r_j + gap)) - 1.0
     return (
-        (hamaker / 3.0)
-        * 2.0
-        * r_i
-        * r_j
-        * (r_i + r_j + gap)
-        / (gap**2 * two_sum**2)
-        * bracket**2
+        (hamaker / 3.0) * 2.0 * r_i * r_j * (r_i + r_j + gap) / (gap**2 * two_sum**2) * bracket**2
     )
 
 

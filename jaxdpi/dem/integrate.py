@@ -53,7 +53,9 @@ class DEMState(eqx.Module):
 def rebuild_lists(geometry, state: DEMState) -> DEMState:
     """Rebuild every pair and wall list at the current positions (histories carried)."""
     lists = tuple(build(pl, state.particles) for pl in state.pair_lists)
-    wall_lists = tuple(build_wall(wl, w, state.particles) for w, wl in zip(geometry, state.wall_lists))
+    wall_lists = tuple(
+        build_wall(wl, w, state.particles) for w, wl in zip(geometry, state.wall_lists)
+    )
     over = state.overflow
     for pl in lists:
         over = over | overflowed(pl)
@@ -68,7 +70,9 @@ def rebuild_lists(geometry, state: DEMState) -> DEMState:
 
 def refresh_forces(params, config, geometry, state: DEMState, dt) -> DEMState:
     """Recompute forces at the current state without moving (used at initialisation)."""
-    res = total_forces(params, config, geometry, state.particles, state.pair_lists, state.wall_lists, 0.0 * dt)
+    res = total_forces(
+        params, config, geometry, state.particles, state.pair_lists, state.wall_lists, 0.0 * dt
+    )
     force = res.force + jnp.where(state.particles.active[:, None], state.external_force, 0.0)
     return eqx.tree_at(lambda s: (s.force, s.torque), state, (force, res.torque))
 
@@ -134,7 +138,9 @@ def advance(params, config: DEMConfig, geometry, state: DEMState, n_steps, dt):
 
     def cond(s):
         # Stopping at the first non-finite state lets the host report the exact step.
-        finite = jnp.isfinite(jnp.sum(s.particles.x) + jnp.sum(s.particles.v) + jnp.sum(s.particles.omega))
+        finite = jnp.isfinite(
+            jnp.sum(s.particles.x) + jnp.sum(s.particles.v) + jnp.sum(s.particles.omega)
+        )
         return (s.step < target) & finite & ~needs_rebuild(config, s, dt)
 
     def body(s):
@@ -144,7 +150,9 @@ def advance(params, config: DEMConfig, geometry, state: DEMState, n_steps, dt):
     return state, (state.step < target)
 
 
-def rollout(params, config: DEMConfig, geometry, state: DEMState, n_steps: int, dt, chunk: int = 100):
+def rollout(
+    params, config: DEMConfig, geometry, state: DEMState, n_steps: int, dt, chunk: int = 100
+):
     """Differentiable rollout of ``n_steps`` (static) steps, rebuilding lists in-loop.
 
     The steps run as ``n_steps // chunk`` checkpointed chunks of ``chunk`` steps (plus a
@@ -154,7 +162,9 @@ def rollout(params, config: DEMConfig, geometry, state: DEMState, n_steps: int, 
     """
 
     def one(s, _):
-        s = jax.lax.cond(needs_rebuild(config, s, dt), lambda q: rebuild_lists(geometry, q), lambda q: q, s)
+        s = jax.lax.cond(
+            needs_rebuild(config, s, dt), lambda q: rebuild_lists(geometry, q), lambda q: q, s
+        )
         return verlet_step(params, config, geometry, s, dt), None
 
     @jax.checkpoint

@@ -46,7 +46,9 @@ def _segment_sum(values, idx, n, sorted_):
     return jax.ops.segment_sum(values, idx, num_segments=n, indices_are_sorted=sorted_)
 
 
-def _pair_terms(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList, i, j, xi, roll, dt):
+def _pair_terms(
+    params: DEMParams, config: DEMConfig, p: Particles, pl: PairList, i, j, xi, roll, dt
+):
     """Per-pair force on i (P,3), torques on i and j (P,3) and new histories (P,3).
 
     Everything is already multiplied by the representative weight max(w_i, w_j).

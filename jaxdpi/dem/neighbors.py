@@ -18,6 +18,8 @@ matching (i, j) keys.
 
 from __future__ import annotations
 
+from functools import partial
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -179,7 +181,22 @@ def overflowed(pl: PairList):
     return over
 
 
-def _empty(n, query, target, *, capacity, half, method, cell_size, per_cell, reach, skin, name, species_i=0, species_j=0):
+def _empty(
+    n,
+    query,
+    target,
+    *,
+    capacity,
+    half,
+    method,
+    cell_size,
+    per_cell,
+    reach,
+    skin,
+    name,
+    species_i=0,
+    species_j=0,
+):
     return PairList(
         i=jnp.full(capacity, n, jnp.int32),
         j=jnp.full(capacity, n, jnp.int32),
@@ -235,6 +252,15 @@ def _resize(pl: PairList, n, capacity, per_cell) -> PairList:
     )
 
 
+def _per_member(fn, tree, batched):
+    """Apply a host-side (shape-changing) function to each batch member and restack."""
+    if not batched:
+        return fn(tree)
+    size = jax.tree_util.tree_leaves(tree)[0].shape[0]
+    members = [jax.tree_util.tree_map(lambda a, k=k: a[k], tree) for k in range(size)]
+    return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *[fn(m) for m in members])
+
+
 def grow_until_fits(pl: PairList, particles: Particles, margin: float, batched=False) -> PairList:
     """Rebuild ``pl``; while it overflows, enlarge its capacities and rebuild (host side).
 
@@ -251,10 +277,7 @@ def grow_until_fits(pl: PairList, particles: Particles, margin: float, batched=F
             return new
         capacity = max(pl.capacity, int(np.ceil(count * margin)) + 8)
         per_cell = max(pl.per_cell, int(np.ceil(occ * margin)) + 1) if pl.method == "cell" else 1
-        if batched:
-            pl = jax.vmap(lambda p: _resize(p, n, capacity, per_cell))(pl)
-        else:
-            pl = _resize(pl, n, capacity, per_cell)
+        pl = _per_member(partial(_resize, n=n, capacity=capacity, per_cell=per_cell), pl, batched)
 
 
 def allocate_pair_lists(particles: Particles, *, interactions, reach, skin, method, margin):
@@ -356,7 +379,11 @@ def resize_wall_list(wl: WallList, n, capacity) -> WallList:
     return eqx.tree_at(
         lambda w: (w.idx, w.xi, w.roll),
         new,
-        (new.idx.at[:keep].set(wl.idx[:keep]), new.xi.at[:keep].set(wl.xi[:keep]), new.roll.at[:keep].set(wl.roll[:keep])),
+        (
+            new.idx.at[:keep].set(wl.idx[:keep]),
+            new.xi.at[:keep].set(wl.xi[:keep]),
+            new.roll.at[:keep].set(wl.roll[:keep]),
+        ),
     )
 
 
@@ -364,7 +391,9 @@ def wall_overflowed(wl: WallList):
     return wl.count > wl.capacity
 
 
-def grow_wall_until_fits(wl: WallList, wall, particles: Particles, margin, batched=False) -> WallList:
+def grow_wall_until_fits(
+    wl: WallList, wall, particles: Particles, margin, batched=False
+) -> WallList:
     """Rebuild; while the list overflows, enlarge it and rebuild (host side)."""
     n = particles.x.shape[-2]
     builder = jax.jit(jax.vmap(build_wall, in_axes=(0, None, 0))) if batched else _build_wall_jit
@@ -373,7 +402,7 @@ def grow_wall_until_fits(wl: WallList, wall, particles: Particles, margin, batch
         if not bool(np.any(np.asarray(wall_overflowed(new)))):
             return new
         capacity = int(np.ceil(int(np.max(np.asarray(new.count))) * margin)) + 8
-        wl = jax.vmap(lambda w: resize_wall_list(w, n, capacity))(wl) if batched else resize_wall_list(wl, n, capacity)
+        wl = _per_member(partial(resize_wall_list, n=n, capacity=capacity), wl, batched)
 
 
 _build_wall_jit = jax.jit(build_wall)

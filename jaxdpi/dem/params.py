@@ -178,4 +178,6 @@ class DEMConfig:
             raise ValueError(f"capacity_margin must be >= 1, got {self.capacity_margin}")
         for pair in self.interactions:
             if len(pair) != 2 or any(s not in (0, 1) for s in pair):
-                raise ValueError(f"interactions entries must be species pairs in {{0,1}}, got {pair}")
+                raise ValueError(
+                    f"interactions entries must be species pairs in {{0,1}}, got {pair}"
+                )

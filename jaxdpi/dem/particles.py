@@ -103,7 +103,9 @@ def make_particles(
 
     first_bad("radius (m)", ~(radius > 0) | ~np.isfinite(radius), "> 0 m", radius)
     first_bad("density (kg/m^3)", ~(density > 0) | ~np.isfinite(density), "> 0 kg/m^3", density)
-    first_bad("species", ~np.isin(species, (mat.CARRIER, mat.API)), "0 (carrier) or 1 (API)", species)
+    first_bad(
+        "species", ~np.isin(species, (mat.CARRIER, mat.API)), "0 (carrier) or 1 (API)", species
+    )
     first_bad("weight", ~(weight >= 1) | ~np.isfinite(weight), ">= 1", weight)
     for name, arr in (("x (m)", x), ("v (m/s)", v), ("omega (rad/s)", omega)):
         first_bad(name, ~np.all(np.isfinite(arr), axis=1), "finite", arr)

@@ -38,6 +38,7 @@ def broadcast_params(params: DEMParams, batch: int, **overrides) -> DEMParams:
 
     ``overrides`` give per-member values, e.g. ``hamaker=jnp.logspace(-20, -19, 8)``.
     """
+
     def bcast(x):
         return jnp.broadcast_to(x, (batch,) + jnp.shape(x))
 
@@ -46,8 +47,16 @@ def broadcast_params(params: DEMParams, batch: int, **overrides) -> DEMParams:
         value = jnp.asarray(value, jnp.float64)
         old = getattr(params, name)
         if value.shape[:1] != (batch,):
-            raise ValueError(f"override {name!r} must have leading dimension {batch}, got {value.shape}")
-        out = eqx.tree_at(lambda p, name=name: getattr(p, name), out, jnp.broadcast_to(value.reshape((batch,) + (1,) * jnp.ndim(old)), (batch,) + jnp.shape(old)))
+            raise ValueError(
+                f"override {name!r} must have leading dimension {batch}, got {value.shape}"
+            )
+        out = eqx.tree_at(
+            lambda p, name=name: getattr(p, name),
+            out,
+            jnp.broadcast_to(
+                value.reshape((batch,) + (1,) * jnp.ndim(old)), (batch,) + jnp.shape(old)
+            ),
+        )
     return out
 
 
@@ -123,7 +132,8 @@ class Simulation:
         self._rebuild_batch = jax.jit(jax.vmap(integrate.rebuild_lists, in_axes=(None, 0)))
         self._refresh = jax.jit(integrate.refresh_forces, static_argnums=(1,))
         self._refresh_batch = jax.jit(
-            jax.vmap(integrate.refresh_forces, in_axes=(0, None, None, 0, None)), static_argnums=(1,)
+            jax.vmap(integrate.refresh_forces, in_axes=(0, None, None, 0, None)),
+            static_argnums=(1,),
         )
         self._overlap = jax.jit(_max_relative_overlap)
         self.rebuild_count = 0  # host-side list rebuilds so far (diagnostics)
@@ -184,7 +194,13 @@ class Simulation:
                 raise ValueError(f"batch member {k} has a different species layout from member 0")
         states = [self.init_state(p, None) for p in particles_list]
         # Common static sizes: the largest capacity among members.
-        sizes = [(max(s.pair_lists[k].capacity for s in states), max(s.pair_lists[k].per_cell for s in states)) for k in range(len(states[0].pair_lists))]
+        sizes = [
+            (
+                max(s.pair_lists[k].capacity for s in states),
+                max(s.pair_lists[k].per_cell for s in states),
+            )
+            for k in range(len(states[0].pair_lists))
+        ]
         states = [
             eqx.tree_at(
                 lambda s: s.pair_lists,
@@ -202,7 +218,9 @@ class Simulation:
                 lambda s: s.wall_lists,
                 s,
                 tuple(
-                    grow_wall_until_fits(resize_wall_list(wl, s.particles.x.shape[0], cap), wall, s.particles, 1.0)
+                    grow_wall_until_fits(
+                        resize_wall_list(wl, s.particles.x.shape[0], cap), wall, s.particles, 1.0
+                    )
                     for wl, wall, cap in zip(s.wall_lists, self.walls, wall_sizes)
                 ),
             )
@@ -225,12 +243,28 @@ class Simulation:
             )
 
     # ------------------------------------------------------------------ running
-    def run(self, state: DEMState, n_steps: int, params=None, chunk_steps=5000, progress=False, label="dem"):
+    def run(
+        self,
+        state: DEMState,
+        n_steps: int,
+        params=None,
+        chunk_steps=5000,
+        progress=False,
+        label="dem",
+    ):
         """Advance ``state`` by ``n_steps`` steps (host-driven chunks)."""
         params = self.params if params is None else params
         return self._drive(state, n_steps, params, False, chunk_steps, progress, label)
 
-    def run_batch(self, states: DEMState, n_steps: int, params_batch, chunk_steps=5000, progress=False, label="dem batch"):
+    def run_batch(
+        self,
+        states: DEMState,
+        n_steps: int,
+        params_batch,
+        chunk_steps=5000,
+        progress=False,
+        label="dem batch",
+    ):
         """Advance a stacked batch of states (see :meth:`init_batch`) with batched params."""
         validate_params(params_batch)
         return self._drive(states, n_steps, params_batch, True, chunk_steps, progress, label)
@@ -256,9 +290,13 @@ class Simulation:
                     break
                 todo = np.minimum(remaining, chunk_steps)
                 if batched:
-                    state, stopped = self._advance_batch(params, self.config, self.walls, state, jnp.asarray(todo), self.dt)
+                    state, stopped = self._advance_batch(
+                        params, self.config, self.walls, state, jnp.asarray(todo), self.dt
+                    )
                 else:
-                    state, stopped = self._advance(params, self.config, self.walls, state, int(todo), self.dt)
+                    state, stopped = self._advance(
+                        params, self.config, self.walls, state, int(todo), self.dt
+                    )
                 self.check_finite(state)
                 stopped = np.asarray(stopped)
                 if np.any(stopped):
@@ -304,7 +342,11 @@ class Simulation:
             bad = ~np.all(np.isfinite(a), axis=-1)
             if np.any(bad):
                 idx = np.argwhere(bad)[0]
-                step = np.asarray(state.step)[tuple(idx[:-1])] if idx.size > 1 else np.asarray(state.step)
+                step = (
+                    np.asarray(state.step)[tuple(idx[:-1])]
+                    if idx.size > 1
+                    else np.asarray(state.step)
+                )
                 member = f"batch member {tuple(int(v) for v in idx[:-1])}, " if idx.size > 1 else ""
                 raise NonFiniteStateError(
                     f"non-finite {name} at step {int(step)}: {member}particle {int(idx[-1])}"

@@ -77,17 +77,31 @@ def softening_gaps(theta, s_min, r_i, r_j, cohesion_range=1.0, hamaker=1e-19):
     s_max = cohesion_range * r_star
     target_force = theta * _raw_force(hamaker, s_min, r_i, r_j)
     # Continuity: F(A, u) = theta F(A, s_min) with u = s_soft - s0 (F decreases with u).
-    u = brentq(lambda g: _raw_force(hamaker, g, r_i, r_j) - target_force, s_min, s_max, xtol=1e-22, rtol=1e-14)
+    u = brentq(
+        lambda g: _raw_force(hamaker, g, r_i, r_j) - target_force,
+        s_min,
+        s_max,
+        xtol=1e-22,
+        rtol=1e-14,
+    )
     w_real = work_of_separation(hamaker, s_min, s_max, r_i, r_j)
 
     def mismatch(s_soft):
-        return work_of_separation(hamaker, s_min, s_max, r_i, r_j, theta, s_soft - u, s_soft) - w_real
+        return (
+            work_of_separation(hamaker, s_min, s_max, r_i, r_j, theta, s_soft - u, s_soft) - w_real
+        )
 
     s_soft = brentq(mismatch, u, 0.5 * s_max, xtol=1e-22, rtol=1e-14)
     return float(s_soft - u), float(s_soft)
 
 
-def soften(params, young_sim, r_i=mat.PAPER_API_DIAMETER / 2, r_j=mat.PAPER_CARRIER_DIAMETER / 2, cohesion_range=1.0):
+def soften(
+    params,
+    young_sim,
+    r_i=mat.PAPER_API_DIAMETER / 2,
+    r_j=mat.PAPER_CARRIER_DIAMETER / 2,
+    cohesion_range=1.0,
+):
     """Parameters with every modulus scaled to ``young_sim`` (Pa, referred to the API
     modulus) and the Gu et al. correction switched on.
 
@@ -96,7 +110,9 @@ def soften(params, young_sim, r_i=mat.PAPER_API_DIAMETER / 2, r_j=mat.PAPER_CARR
     """
     young_real = float(np.asarray(params.young)[mat.API])
     if not 0 < young_sim <= young_real:
-        raise ValueError(f"young_sim must be in (0, {young_real:g}] Pa (the real modulus), got {young_sim}")
+        raise ValueError(
+            f"young_sim must be in (0, {young_real:g}] Pa (the real modulus), got {young_sim}"
+        )
     ratio = young_sim / young_real
     theta = ratio**0.4
     s_shift, s_soft = softening_gaps(theta, float(params.s_min), r_i, r_j, cohesion_range)

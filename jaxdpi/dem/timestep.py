@@ -62,7 +62,9 @@ def advise(particles, params, max_speed=1.0) -> dict:
             k2 = np.argmin(radius[sel2])
             r2, m2 = radius[sel2][k2], mass[sel2][k2]
             y_pair = float(mat.effective_young(young[s], nu[s], young[s2], nu[s2]))
-            t_c = min(t_c, hertz_contact_time(m * m2 / (m + m2), r * r2 / (r + r2), y_pair, max_speed))
+            t_c = min(
+                t_c, hertz_contact_time(m * m2 / (m + m2), r * r2 / (r + r2), y_pair, max_speed)
+            )
     recommended = min(RECOMMENDED_CONTACT_FRACTION * t_c, 0.2 * t_r)
     max_safe = min(UNSAFE_CONTACT_FRACTION * t_c, UNSAFE_RAYLEIGH_FRACTION * t_r)
     return {

@@ -137,8 +137,11 @@ def read_lammps_data(path: str | os.PathLike) -> dict:
             if not _is_number(toks[0]):
                 name = s
                 if name not in _ALLOWED_SECTIONS:
-                    raise err(i + 1, "unsupported section (this reader handles atom_style sphere: "
-                                     "Atoms, Velocities, Masses)")
+                    raise err(
+                        i + 1,
+                        "unsupported section (this reader handles atom_style sphere: "
+                        "Atoms, Velocities, Masses)",
+                    )
                 if name in sections:
                     raise err(i + 1, f"duplicate {name} section")
                 if name == "Atoms" and "#" in raw:
@@ -166,8 +169,11 @@ def read_lammps_data(path: str | os.PathLike) -> dict:
     image = np.zeros((natoms, 3), dtype=np.int64)
     for k, (ln, toks) in enumerate(rows):
         if len(toks) not in (7, 10):
-            raise err(ln, f"Atoms line has {len(toks)} columns; sphere needs "
-                          "'id type diameter density x y z [ix iy iz]' (7 or 10)")
+            raise err(
+                ln,
+                f"Atoms line has {len(toks)} columns; sphere needs "
+                "'id type diameter density x y z [ix iy iz]' (7 or 10)",
+            )
         try:
             ids[k] = int(toks[0])
             types[k] = int(toks[1])
@@ -215,8 +221,11 @@ def read_lammps_data(path: str | os.PathLike) -> dict:
         vv = np.empty((natoms, 6))
         for k, (ln, toks) in enumerate(vrows):
             if len(toks) != 7:
-                raise err(ln, f"Velocities line has {len(toks)} columns; sphere needs "
-                              "'id vx vy vz wx wy wz' (7)")
+                raise err(
+                    ln,
+                    f"Velocities line has {len(toks)} columns; sphere needs "
+                    "'id vx vy vz wx wy wz' (7)",
+                )
             try:
                 vids[k] = int(toks[0])
                 vv[k] = [float(t) for t in toks[1:7]]
@@ -232,8 +241,9 @@ def read_lammps_data(path: str | os.PathLike) -> dict:
             if extra.size:
                 ln = vrows[int(np.flatnonzero(vids == extra[0])[0])][0]
                 raise err(ln, f"Velocities line for unknown atom id {extra[0]}")
-            raise ValueError(f"{path}: Velocities section lacks atom id {missing[0]} "
-                             "(or repeats another id)")
+            raise ValueError(
+                f"{path}: Velocities section lacks atom id {missing[0]} (or repeats another id)"
+            )
         vel = vv[vorder, 0:3].copy()
         omega = vv[vorder, 3:6].copy()
 

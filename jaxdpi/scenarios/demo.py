@@ -21,7 +21,9 @@ def surface_api_positions(n_api, r_carrier, r_api, rng, overlap=1e-9, min_spacin
     at least ``min_spacing`` diameters apart (random sequential placement)."""
     shell = r_carrier + r_api - overlap
     if n_api * (np.pi * (min_spacing * r_api) ** 2) > 0.5 * 4 * np.pi * shell**2:
-        raise ValueError(f"n_api = {n_api} API of radius {r_api} m do not fit on a carrier of radius {r_carrier} m")
+        raise ValueError(
+            f"n_api = {n_api} API of radius {r_api} m do not fit on a carrier of radius {r_carrier} m"
+        )
     pts = []
     while len(pts) < n_api:
         d = rng.normal(size=3)
@@ -49,9 +51,18 @@ def run_demo(n_api=40, speed=1.0, hamaker=1e-19, seed=0, dt=2e-9, progress=True,
     v = np.tile([0.0, 0.0, -speed], (n_api + 1, 1))
     particles = make_particles(x, [rc] + [ra] * n_api, species=[0] + [1] * n_api, v=v)
     params = DEMParams.create(hamaker=hamaker)
-    sim = Simulation(particles, params, walls=(PlaneWall([0, 0, 0], [0, 0, 1]),), config=DEMConfig(), dt=dt, max_speed=max(speed, 1.0))
-    echo(f"agglomerate: 1 carrier of {2 * rc * 1e6:.0f} um + {n_api} API of {2 * ra * 1e6:.0f} um, "
-         f"A = {hamaker:.2g} J, hitting a wall at {speed} m/s, dt = {dt:.2g} s")
+    sim = Simulation(
+        particles,
+        params,
+        walls=(PlaneWall([0, 0, 0], [0, 0, 1]),),
+        config=DEMConfig(),
+        dt=dt,
+        max_speed=max(speed, 1.0),
+    )
+    echo(
+        f"agglomerate: 1 carrier of {2 * rc * 1e6:.0f} um + {n_api} API of {2 * ra * 1e6:.0f} um, "
+        f"A = {hamaker:.2g} J, hitting a wall at {speed} m/s, dt = {dt:.2g} s"
+    )
     t0 = time.perf_counter()
     state = sim.init_state()
     n_steps = int(round(8.0e-6 / dt))  # 8 us: impact (~0.5 us), rebound, API flying off
@@ -71,17 +82,27 @@ def run_demo(n_api=40, speed=1.0, hamaker=1e-19, seed=0, dt=2e-9, progress=True,
         "steps": int(state.step),
         "wall_time_s": wall_time,
     }
-    echo(f"after {state.step} steps ({float(state.time) * 1e6:.1f} us simulated, {wall_time:.1f} s wall, compile included):")
+    echo(
+        f"after {state.step} steps ({float(state.time) * 1e6:.1f} us simulated, {wall_time:.1f} s wall, compile included):"
+    )
     echo(f"  carrier rebound speed {vz[0]:.3f} m/s (restitution {vz[0] / speed:.2f})")
     echo(f"  {detached} of {n_api} API detached from the carrier (fraction {detached / n_api:.2f})")
     return result
 
 
 def add_parser(subparsers):
-    p = subparsers.add_parser("demo", help="one agglomerate hitting a wall (a short DEM demonstration)")
-    p.add_argument("--n-api", type=int, default=40, help="API particles on the carrier (default 40)")
-    p.add_argument("--speed", type=float, default=1.0, help="normal impact speed, m/s (default 1.0)")
-    p.add_argument("--hamaker", type=float, default=1e-19, help="Hamaker constant, J (default 1e-19)")
+    p = subparsers.add_parser(
+        "demo", help="one agglomerate hitting a wall (a short DEM demonstration)"
+    )
+    p.add_argument(
+        "--n-api", type=int, default=40, help="API particles on the carrier (default 40)"
+    )
+    p.add_argument(
+        "--speed", type=float, default=1.0, help="normal impact speed, m/s (default 1.0)"
+    )
+    p.add_argument(
+        "--hamaker", type=float, default=1e-19, help="Hamaker constant, J (default 1e-19)"
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed of the API placement")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
