@@ -133,6 +133,42 @@ def _carry_history(old_key, old_xi, old_roll, new_key, new_valid):
     return xi, roll
 
 
+def _candidate_pairs(pl: PairList, particles: Particles):
+    """Stage 1 of a build: (Nq, C) candidate partners (-1 = none) and the fullest cell."""
+    if pl.method == "brute":
+        return _candidates_brute(pl, particles.x)
+    return _candidates_cell(pl, particles.x, particles.active)
+
+
+def _listed(pl: PairList, particles: Particles, cand):
+    """Stage 2: mask of candidates within the listing distance, with their (i, j)."""
+    x, r, active = particles.x, particles.radius, particles.active
+    gi = jnp.broadcast_to(pl.query[:, None], cand.shape)
+    gj = jnp.maximum(cand, 0)
+    ok = (cand >= 0) & active[gi] & active[gj] & (gi != gj)
+    if pl.half:
+        ok = ok & (gj > gi)
+    d2 = jnp.sum((x[gi] - x[gj]) ** 2, axis=-1)
+    cutoff = _interaction_cutoff(r[gi], r[gj], pl.reach, pl.skin)
+    return ok & (d2 < cutoff**2), gi, gj
+
+
+def _packed_list(pl: PairList, n, ok, gi, gj, max_occ) -> PairList:
+    """Stage 3: compact the listed pairs, sort them by (i, j), carry histories over."""
+    count, (new_i, new_j) = _compact(ok.ravel(), (gi.ravel(), gj.ravel()), pl.capacity, n)
+    # Sort by (i, j): i sorted speeds up the segment sums; keys allow history matching.
+    key = new_i.astype(jnp.int64) * (n + 1) + new_j
+    order = jnp.argsort(key)
+    new_i, new_j, key = new_i[order], new_j[order], key[order]
+    old_key = pl.i.astype(jnp.int64) * (n + 1) + pl.j
+    xi, roll = _carry_history(old_key, pl.xi, pl.roll, key, new_i < n)
+    return eqx.tree_at(
+        lambda p: (p.i, p.j, p.xi, p.roll, p.count, p.max_occupancy),
+        pl,
+        (new_i, new_j, xi, roll, count, jnp.asarray(max_occ, jnp.int32)),
+    )
+
+
 def build(pl: PairList, particles: Particles) -> PairList:
     """Rebuild the list from current positions, carrying histories over (jit-able).
 
@@ -143,34 +179,23 @@ def build(pl: PairList, particles: Particles) -> PairList:
     Returns:
         A new PairList; check :func:`overflowed` on the host afterwards.
     """
-    x, r, active = particles.x, particles.radius, particles.active
-    n = x.shape[0]
-    if pl.method == "brute":
-        cand, max_occ = _candidates_brute(pl, x)
-    else:
-        cand, max_occ = _candidates_cell(pl, x, active)
-    gi = jnp.broadcast_to(pl.query[:, None], cand.shape)
-    gj = jnp.maximum(cand, 0)
-    ok = (cand >= 0) & active[gi] & active[gj] & (gi != gj)
-    if pl.half:
-        ok = ok & (gj > gi)
-    d2 = jnp.sum((x[gi] - x[gj]) ** 2, axis=-1)
-    cutoff = _interaction_cutoff(r[gi], r[gj], pl.reach, pl.skin)
-    ok = ok & (d2 < cutoff**2)
+    cand, max_occ = _candidate_pairs(pl, particles)
+    ok, gi, gj = _listed(pl, particles, cand)
+    return _packed_list(pl, particles.x.shape[0], ok, gi, gj, max_occ)
 
-    count, (new_i, new_j) = _compact(ok.ravel(), (gi.ravel(), gj.ravel()), pl.capacity, n)
-    # Sort by (i, j): i sorted speeds up the segment sums; keys allow history matching.
-    key = new_i.astype(jnp.int64) * (n + 1) + new_j
-    order = jnp.argsort(key)
-    new_i, new_j, key = new_i[order], new_j[order], key[order]
 
-    old_key = pl.i.astype(jnp.int64) * (n + 1) + pl.j
-    xi, roll = _carry_history(old_key, pl.xi, pl.roll, key, new_i < n)
-    return eqx.tree_at(
-        lambda p: (p.i, p.j, p.xi, p.roll, p.count, p.max_occupancy),
-        pl,
-        (new_i, new_j, xi, roll, count, jnp.asarray(max_occ, jnp.int32)),
-    )
+# Host-side rebuilds run the three stages as separate compiled programs: XLA:CPU fuses
+# the single-program version badly (measured 2.3x slower on the (b) benchmark lists).
+_stage_candidates = jax.jit(_candidate_pairs)
+_stage_listed = jax.jit(_listed)
+_stage_packed = jax.jit(_packed_list, static_argnums=(1,))
+
+
+def build_staged(pl: PairList, particles: Particles) -> PairList:
+    """Same result as :func:`build`, faster on the host path (not traceable)."""
+    cand, max_occ = _stage_candidates(pl, particles)
+    ok, gi, gj = _stage_listed(pl, particles, cand)
+    return _stage_packed(pl, particles.x.shape[0], ok, gi, gj, max_occ)
 
 
 def overflowed(pl: PairList):
@@ -219,7 +244,7 @@ def _empty(
     )
 
 
-_build_jit = jax.jit(build)
+_build_batch_jit = jax.jit(jax.vmap(build))
 
 
 def _resize(pl: PairList, n, capacity, per_cell) -> PairList:
@@ -268,7 +293,7 @@ def grow_until_fits(pl: PairList, particles: Particles, margin: float, batched=F
     largest need over the batch sets the new sizes.
     """
     n = particles.x.shape[-2]
-    builder = jax.jit(jax.vmap(build)) if batched else _build_jit
+    builder = _build_batch_jit if batched else build_staged
     while True:
         new = builder(pl, particles)
         count = int(np.max(np.asarray(new.count)))
@@ -396,7 +421,7 @@ def grow_wall_until_fits(
 ) -> WallList:
     """Rebuild; while the list overflows, enlarge it and rebuild (host side)."""
     n = particles.x.shape[-2]
-    builder = jax.jit(jax.vmap(build_wall, in_axes=(0, None, 0))) if batched else _build_wall_jit
+    builder = _build_wall_batch_jit if batched else _build_wall_jit
     while True:
         new = builder(wl, wall, particles)
         if not bool(np.any(np.asarray(wall_overflowed(new)))):
@@ -406,6 +431,7 @@ def grow_wall_until_fits(
 
 
 _build_wall_jit = jax.jit(build_wall)
+_build_wall_batch_jit = jax.jit(jax.vmap(build_wall, in_axes=(0, None, 0)))
 
 
 def allocate_wall_lists(particles: Particles, walls, *, reach, skin, margin):

@@ -16,12 +16,16 @@ import numpy as np
 from jaxdpi.dem import integrate
 from jaxdpi.dem.integrate import DEMState
 from jaxdpi.dem.neighbors import (
+    _build_wall_jit,
     _resize,
     allocate_pair_lists,
     allocate_wall_lists,
+    build_staged,
     grow_until_fits,
     grow_wall_until_fits,
+    overflowed,
     resize_wall_list,
+    wall_overflowed,
 )
 from jaxdpi.dem.params import DEMConfig, DEMParams, validate_params
 from jaxdpi.dem.particles import Particles
@@ -128,7 +132,6 @@ class Simulation:
         self._advance_batch = jax.jit(
             jax.vmap(integrate.advance, in_axes=(0, None, None, 0, 0, None)), static_argnums=(1,)
         )
-        self._rebuild = jax.jit(integrate.rebuild_lists)
         self._rebuild_batch = jax.jit(jax.vmap(integrate.rebuild_lists, in_axes=(None, 0)))
         self._refresh = jax.jit(integrate.refresh_forces, static_argnums=(1,))
         self._refresh_batch = jax.jit(
@@ -316,7 +319,7 @@ class Simulation:
     def rebuild(self, state: DEMState, batched=False) -> DEMState:
         """Rebuild all lists at the current positions, reallocating any that overflow."""
         self.rebuild_count += 1
-        new = (self._rebuild_batch if batched else self._rebuild)(self.walls, state)
+        new = self._rebuild_batch(self.walls, state) if batched else self._rebuild_host(state)
         if not bool(np.any(np.asarray(new.overflow))):
             return new
         self.regrow_count += 1
@@ -332,6 +335,18 @@ class Simulation:
             lambda s: (s.pair_lists, s.wall_lists, s.x_build, s.overflow),
             state,
             (grown, grown_walls, state.particles.x, jnp.zeros_like(state.overflow)),
+        )
+
+    def _rebuild_host(self, state: DEMState) -> DEMState:
+        """Unbatched rebuild through the staged (faster on CPU) list builds."""
+        p = state.particles
+        lists = tuple(build_staged(pl, p) for pl in state.pair_lists)
+        walls = tuple(_build_wall_jit(wl, w, p) for w, wl in zip(self.walls, state.wall_lists))
+        over = any(bool(overflowed(pl)) for pl in lists) or any(bool(wall_overflowed(wl)) for wl in walls)
+        return eqx.tree_at(
+            lambda s: (s.pair_lists, s.wall_lists, s.x_build, s.overflow),
+            state,
+            (lists, walls, p.x, jnp.asarray(over)),
         )
 
     def check_finite(self, state: DEMState):
