@@ -21,7 +21,7 @@ from jaxdpi.dem.forces import (
     hamaker_sphere_wall,
     hertz_mindlin_contact,
 )
-from jaxdpi.dem.neighbors import PairList, WallList
+from jaxdpi.dem.neighbors import PairList
 from jaxdpi.dem.params import DEMConfig, DEMParams
 from jaxdpi.dem.particles import Particles
 
@@ -119,14 +119,29 @@ def pair_forces(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList
     return force, torque, eqx.tree_at(lambda q: (q.xi, q.roll), pl, (xi, roll))
 
 
-def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, wall, wl: WallList, dt):
-    """Force (N,3), torque (N,3) and the updated list for one wall and its WallList."""
+def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, geometry, wall_lists, dt):
+    """Force (N,3), torque (N,3) and updated lists from all walls at once.
+
+    Each wall only supplies distances and normals for its own listed particles; the
+    contact law then runs once over the concatenation of all wall lists (one kernel
+    instead of one per wall: per-kernel overhead dominates small lists on CPU).
+    """
     n = p.x.shape[0]
-    idx = wl.idx
-    listed = idx < n
-    x = p.x[idx]
-    d, nrm = wall.distance(x)
-    reachable = listed & jnp.isfinite(d)
+    idx = jnp.concatenate([wl.idx for wl in wall_lists])
+    d_parts, n_parts, coh_parts = [], [], []
+    for wall, wl in zip(geometry, wall_lists):
+        d_w, n_w = wall.distance(p.x[wl.idx])
+        d_parts.append(d_w)
+        n_parts.append(n_w)
+        coh_parts.append(jnp.full(wl.capacity, bool(wall.cohesive)))
+    d, nrm, cohesive = (
+        jnp.concatenate(d_parts),
+        jnp.concatenate(n_parts),
+        jnp.concatenate(coh_parts),
+    )
+    xi_in = jnp.concatenate([wl.xi for wl in wall_lists])
+    roll_in = jnp.concatenate([wl.roll for wl in wall_lists])
+    reachable = (idx < n) & jnp.isfinite(d)
     d = jnp.where(reachable, d, 1.0)  # finite stand-in; masked below
     r = p.radius[idx]
     gap = d - r
@@ -152,13 +167,13 @@ def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, wall, wl: Wa
         beta=mat.damping_beta(params.restitution_wall),
         mu_s=params.mu_s_wall / theta,
         mu_r=params.mu_r_wall / theta,
-        xi=wl.xi,
-        roll=wl.roll,
+        xi=xi_in,
+        roll=roll_in,
         dt=dt,
         rolling_model=config.rolling_model,
     )
     force_i = contact.force_i
-    if wall.cohesive:
+    if any(w.cohesive for w in geometry):
         vdw = cohesion_magnitude(
             lambda a, s: hamaker_sphere_wall(a, s, r),
             params.hamaker_wall,
@@ -169,14 +184,23 @@ def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, wall, wl: Wa
             params.soft_shift,
             params.soft_gap,
         )
-        force_i = force_i - jnp.where(reachable, vdw, 0.0)[:, None] * nrm
+        force_i = force_i - jnp.where(reachable & cohesive, vdw, 0.0)[:, None] * nrm
     w = jnp.where(reachable, p.weight[idx], 0.0)
     w_roll = w if config.scale_rolling else jnp.where(reachable, 1.0, 0.0)
     f = w[:, None] * force_i
     t = w[:, None] * contact.torque_i + w_roll[:, None] * contact.rolling_torque_i
-    force = _segment_sum(f, idx, n, True)
-    torque = _segment_sum(t, idx, n, True)
-    return force, torque, eqx.tree_at(lambda q: (q.xi, q.roll), wl, (contact.xi, contact.roll))
+    force = _segment_sum(f, idx, n, False)
+    torque = _segment_sum(t, idx, n, False)
+    new_lists, start = [], 0
+    for wl in wall_lists:
+        stop = start + wl.capacity
+        new_lists.append(
+            eqx.tree_at(
+                lambda q: (q.xi, q.roll), wl, (contact.xi[start:stop], contact.roll[start:stop])
+            )
+        )
+        start = stop
+    return force, torque, tuple(new_lists)
 
 
 def total_forces(params, config, geometry, p: Particles, pair_lists, wall_lists, dt):
@@ -193,15 +217,14 @@ def total_forces(params, config, geometry, p: Particles, pair_lists, wall_lists,
     """
     force = p.total_mass[:, None] * params.gravity
     torque = jnp.zeros_like(p.x)
-    new_pairs, new_walls = [], []
+    new_pairs, new_walls = [], ()
     for pl in pair_lists:
         f, t, pl = pair_forces(params, config, p, pl, dt)
         force, torque = force + f, torque + t
         new_pairs.append(pl)
-    for wall, wl in zip(geometry, wall_lists):
-        f, t, wl = wall_forces(params, config, p, wall, wl, dt)
+    if geometry:
+        f, t, new_walls = wall_forces(params, config, p, geometry, wall_lists, dt)
         force, torque = force + f, torque + t
-        new_walls.append(wl)
     active = p.active[:, None]
     return ForceResult(
         jnp.where(active, force, 0.0),

@@ -342,7 +342,9 @@ class Simulation:
         p = state.particles
         lists = tuple(build_staged(pl, p) for pl in state.pair_lists)
         walls = tuple(_build_wall_jit(wl, w, p) for w, wl in zip(self.walls, state.wall_lists))
-        over = any(bool(overflowed(pl)) for pl in lists) or any(bool(wall_overflowed(wl)) for wl in walls)
+        over = any(bool(overflowed(pl)) for pl in lists) or any(
+            bool(wall_overflowed(wl)) for wl in walls
+        )
         return eqx.tree_at(
             lambda s: (s.pair_lists, s.wall_lists, s.x_build, s.overflow),
             state,
