@@ -1,0 +1,114 @@
+"""Geometry on the staggered grid: signed distances and smooth solid indicators.
+
+Solids are described by a signed distance φ(x) [m] (φ < 0 in the gas). The
+indicator χ = H(φ/h) uses a linear ramp over one cell (χ = ½ on the wall),
+the solid volume fraction of a cell cut by a plane parallel to a face; it is
+evaluated where each velocity component lives, so the penalisation acts on
+the face velocities directly. All of this is host-side set-up (numpy).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from jaxdpi.cfd._config import GasConfig
+
+
+def smooth_indicator(phi, h):
+    """Solid fraction χ ∈ [0, 1] from the signed distance φ [m], ramp width h."""
+    return np.clip(0.5 + phi / h, 0.0, 1.0)
+
+
+def face_coords(config: GasConfig, d: int | None):
+    """Meshgrid (x, y, z) [m] of velocity-component-``d`` faces (``None``: centres)."""
+    h = config.spacing
+    axes = []
+    for a in range(3):
+        n = config.shape[a]
+        if a == d:
+            idx = np.arange(config.face_shape(d)[a], dtype=float)
+        else:
+            idx = np.arange(n, dtype=float) + 0.5
+        axes.append(config.origin[a] + idx * h)
+    return np.meshgrid(*axes, indexing="ij")
+
+
+def indicators(config: GasConfig, sdf):
+    """(χ on the 3 face sets, χ at cell centres) for the signed distance ``sdf``."""
+    h = config.spacing
+    chi = tuple(smooth_indicator(sdf(*face_coords(config, d)), h) for d in range(3))
+    chi_c = smooth_indicator(sdf(*face_coords(config, None)), h)
+    return chi, chi_c
+
+
+def inlet_profile(config: GasConfig, sdf):
+    """Open fraction of the inlet box face (singleton along the inlet axis)."""
+    if config.inlet is None:
+        return np.zeros((1, 1, 1))
+    axis, side = config.inlet
+    coords = face_coords(config, axis)
+    index = 0 if side == 0 else config.shape[axis]
+    take = [slice(None)] * 3
+    take[axis] = slice(index, index + 1)
+    phi = sdf(*(c[tuple(take)] for c in coords))
+    return 1.0 - smooth_indicator(phi, config.spacing)
+
+
+# --- straight pipe -------------------------------------------------------
+
+
+def pipe_sdf(radius, y0, z0):
+    """Signed distance of a round pipe along x with axis (y0, z0) [m]."""
+
+    def sdf(x, y, z):
+        return np.hypot(y - y0, z - z0) - radius
+
+    return sdf
+
+
+# --- screen-haler (PHYSICS.md §6) ---------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class ScreenHaler:
+    """The screen-haler L (PHYSICS.md §6), lengths in m.
+
+    Horizontal tube along x, outlet plane at x = 0 (flow in −x), closed at
+    ``length``; vertical riser of the same diameter with axis at ``riser_x``,
+    its top disk at ``riser_top`` above the tube floor (z = 0) is the inlet;
+    a 45° mitred elbow (plane x + z = length). The tube is continued by
+    ``outlet_extension`` past the outlet plane, like the authors' domain that
+    extends 5 mm past the outlet, so the outlet condition sits downstream of
+    the plane where the flow leaves the device. ``plug_x`` (test only) closes
+    the tube with a solid slab at that x.
+    """
+
+    diameter: float = 7e-3
+    length: float = 45e-3
+    riser_x: float = 41.5e-3
+    riser_top: float = 16e-3
+    outlet_extension: float = 5e-3
+    plug_x: float | None = None
+
+    def sdf(self, x, y, z):
+        r = 0.5 * self.diameter
+        mitre = (x + z - self.length) / np.sqrt(2.0)
+        tube = np.maximum(np.hypot(y, z - r) - r, mitre)
+        riser = np.maximum(np.hypot(x - self.riser_x, y) - r, -mitre)
+        phi = np.minimum(tube, riser)
+        if self.plug_x is not None:
+            phi = np.maximum(phi, self.diameter / 4 - np.abs(x - self.plug_x))
+        return phi
+
+    def box(self, spacing: float, margin_cells: int = 2):
+        """(shape, origin) of a box holding the device with ``margin_cells`` of wall."""
+        r = 0.5 * self.diameter
+        m = margin_cells * spacing
+        lo = np.array([-self.outlet_extension, -r - m, -m])
+        hi = np.array([max(self.length, self.riser_x + r) + m, r + m, self.riser_top])
+        shape = tuple(int(np.ceil(v)) for v in (hi - lo) / spacing)
+        # Keep the top face exactly on the inlet plane and the outlet at x_min.
+        origin = (lo[0], -0.5 * shape[1] * spacing, self.riser_top - shape[2] * spacing)
+        return shape, origin

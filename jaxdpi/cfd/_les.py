@@ -1,0 +1,118 @@
+"""Sub-grid eddy viscosity: Smagorinsky and dynamic Germano–Lilly.
+
+Both return ν_t at cell centres, shape ``config.shape`` [m²/s], with the filter
+width Δ = h (cubic cells, so Δ = cell volume^(1/3) as in the authors' OpenFOAM
+case). The Smagorinsky form is jax-cfd's ``smagorinsky_viscosity`` (ν_t =
+(C_s Δ)² |S| with |S| from the forward-difference strain interpolated to cell
+centres); it is re-expressed here on arrays because jax-cfd's version accepts
+periodic boxes only — ``tests/cfd/test_cfd_adapter.py`` checks the two agree.
+
+Dynamic procedure: Germano et al., Phys. Fluids A 3 (1991) 1760, with Lilly's
+least-squares coefficient, Phys. Fluids A 4 (1992) 633:
+``C² = ⟨L_ij M_ij⟩ / ⟨M_ij M_ij⟩``, ``L_ij = F(u_i u_j) − F(u_i) F(u_j)``,
+``M_ij = 2Δ² (F(|S| S_ij) − 4 |F(S)| F(S)_ij)``, test filter F of width 2Δ
+(trapezoidal ¼-½-¼ in each direction), ⟨·⟩ a further application of F (local
+averaging over the 27-cell neighbourhood).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jaxdpi.cfd import _staggered as st
+from jaxdpi.cfd._config import GasConfig
+
+# Guard against C² blowing up where both ⟨LM⟩ and ⟨MM⟩ vanish (quiescent or
+# solid cells); C = 1 is far above any physical value (0.1–0.25).
+_C2_MAX = 1.0
+
+
+def smagorinsky(config: GasConfig, u, cs):
+    """ν_t = (C_s Δ)² |S| [m²/s]; ``cs`` is a traced scalar."""
+    s = st.center_strain(config, u)
+    return (cs * config.spacing) ** 2 * st.strain_norm(s)
+
+
+def filter_2delta(config: GasConfig, q):
+    """Trapezoidal test filter of width 2Δ (¼, ½, ¼ per axis) on cell fields.
+
+    ``q`` has shape ``(..., nx, ny, nz)`` (leading axes batch several fields).
+    Zero-gradient ghosts at non-periodic box faces.
+    """
+    # One batched pass with barriers: left to fuse, the nested filters of the
+    # dynamic procedure recompute their producers at every stencil point
+    # (measured ~10x slower on CPU).
+    lead = q.ndim - 3
+    for axis in range(3):
+        q = jax.lax.optimization_barrier(q)
+        ax = lead + axis
+        p = st.pad_center(q, ax, st.scalar_sides(config, axis), 1)
+        n = q.shape[ax]
+        q = 0.25 * st._take(p, ax, 0, n) + 0.5 * st._take(p, ax, 1, n + 1)
+        q = q + 0.25 * st._take(p, ax, 2, n + 2)
+    return jax.lax.optimization_barrier(q)
+
+
+_PAIRS = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+_WEIGHTS = jnp.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
+
+
+def _norm(s):
+    """|S| = sqrt(2 S_ij S_ij) for a stacked (6, ...) tensor in _PAIRS order."""
+    return jnp.sqrt(2 * jnp.tensordot(_WEIGHTS, s**2, axes=1))
+
+
+def lilly_coefficient(config: GasConfig, u):
+    """Dynamic coefficient field C² (cell centres, dimensionless, may be < 0).
+
+    Returns ``(c2, s_norm)`` where ``s_norm`` is |S| at cell centres [1/s].
+    """
+    delta = config.spacing
+    uc = jnp.stack(st.cell_velocity(config, u))
+    sd = st.center_strain(config, u)
+    s = jnp.stack([sd[k] for k in _PAIRS])
+    s_norm = _norm(s)
+    uu = jnp.stack([uc[i] * uc[j] for i, j in _PAIRS])
+    filtered = filter_2delta(config, jnp.concatenate([s, uc, uu, s_norm * s]))
+    s_hat, u_hat, uu_hat, ss_hat = filtered[:6], filtered[6:9], filtered[9:15], filtered[15:]
+    l = uu_hat - jnp.stack([u_hat[i] * u_hat[j] for i, j in _PAIRS])
+    l = l - jnp.concatenate([jnp.broadcast_to(jnp.mean(l[:3], axis=0), (3,) + l.shape[1:]),
+                             jnp.zeros_like(l[3:])])
+    m = 2 * delta**2 * (ss_hat - 4 * _norm(s_hat) * s_hat)
+    lm = jnp.tensordot(_WEIGHTS, l * m, axes=1)
+    mm = jnp.tensordot(_WEIGHTS, m * m, axes=1)
+    lm, mm = filter_2delta(config, jnp.stack([lm, mm]))
+    # Double-where keeps gradients finite where ⟨MM⟩ = 0.
+    ok = mm > 1e-300
+    c2 = jnp.where(ok, lm / jnp.where(ok, mm, 1.0), 0.0)
+    return jnp.minimum(c2, _C2_MAX), s_norm
+
+
+def eddy_viscosity(config: GasConfig, u, cs, nu, fluid, c2_old, n_step):
+    """ν_t of the configured model, with ν + ν_t clipped at ≥ 0 and ν_t = 0 in solid.
+
+    Args:
+      u: face velocities [m/s]; cs: Smagorinsky constant (``"smagorinsky"``);
+      nu: molecular ν [m²/s]; fluid: cell fluid fraction (1 − χ);
+      c2_old: dynamic C² from the previous update; n_step: step counter.
+    Returns:
+      ``(nu_t, c2)``: ν_t at cell centres [m²/s] and the C² field in use.
+      The dynamic C² is recomputed every ``config.dynamic_every`` steps (the
+      coefficient varies on the eddy turnover time, far slower than Δt);
+      ν_t = C² Δ² |S| uses the current |S| at every step.
+    """
+    if config.model == "none":
+        return jnp.zeros(config.shape), c2_old
+    if config.model == "smagorinsky":
+        c2 = jnp.broadcast_to(cs**2, config.shape)
+        s_norm = st.strain_norm(st.center_strain(config, u))
+    else:
+        c2 = jax.lax.cond(
+            n_step % config.dynamic_every == 0,
+            lambda: lilly_coefficient(config, u)[0],
+            lambda: c2_old,
+        )
+        s_norm = st.strain_norm(st.center_strain(config, u))
+    nut = c2 * config.spacing**2 * s_norm
+    return jnp.maximum(nut, -nu) * fluid, c2

@@ -1,0 +1,130 @@
+"""Pressure projection enforcing ∂ε/∂t + ∇·(ε u) = 0.
+
+With φ = p Δt / ρ the corrected velocity u = u* − ∇φ satisfies the discrete
+continuity equation when ``∇·(ε ∇φ) = ∇·(ε u*) + (ε^{n+1} − ε^n)/Δt``.
+
+* ε ≡ 1 (``config.variable_eps = False``): constant-coefficient Poisson
+  problem, solved directly by jax-cfd's fast diagonalisation
+  (``fast_diagonalization.pseudoinverse`` on the 1-D Laplacians that
+  ``array_utils.laplacian_matrix_w_boundaries`` builds for our pressure BCs:
+  Neumann at walls, Dirichlet at outlets, periodic).
+* variable ε: conjugate gradients preconditioned by that same direct solve,
+  wrapped in ``lax.custom_linear_solve`` so reverse-mode gradients are a second
+  (adjoint) solve instead of a differentiated loop. With ε ≡ 1 the
+  preconditioner is the exact inverse and CG stops after the initial guess.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxdpi.cfd import _jaxcfd as jc
+from jaxdpi.cfd import _staggered as st
+from jaxdpi.cfd._config import GasConfig
+
+_JC_TYPES = {"periodic": "periodic", "even": "neumann", "odd": "dirichlet"}
+
+
+@functools.lru_cache(maxsize=32)
+def _laplacians(config: GasConfig):
+    """1-D pressure Laplacian matrices (numpy) for the box's pressure BCs."""
+    grid = jc.grids.Grid(config.shape, step=(config.spacing,) * 3)
+    types = [tuple(_JC_TYPES[s] for s in st.pressure_sides(config, d)) for d in range(3)]
+    bc = jc.boundaries.ConstantBoundaryConditions(types, [(0.0, 0.0)] * 3)
+    lap = jc.array_utils.laplacian_matrix_w_boundaries(grid, grid.cell_center, bc)
+    return tuple(np.asarray(m) for m in lap)
+
+
+def laplacian_pinv(config: GasConfig):
+    """Direct pseudo-inverse of the constant-coefficient pressure Laplacian.
+
+    Built at trace time (not cached: jax-cfd's transform holds arrays that
+    must belong to the trace that uses them).
+    """
+    circulant = all(config.periodic(d) for d in range(3))
+    return jc.fast_diagonalization.pseudoinverse(
+        list(_laplacians(config)),
+        np.float64,
+        hermitian=True,
+        circulant=circulant,
+        implementation=None if circulant else "matmul",
+    )
+
+
+def weighted_laplacian(config: GasConfig, eps_faces, phi):
+    """∇·(ε ∇φ) at cell centres [φ/m²]; ``eps_faces`` is ε on the 3 face sets."""
+    grad = st.gradient(config, phi, st.pressure_sides)
+    return st.divergence(config, tuple(e * g for e, g in zip(eps_faces, grad)))
+
+
+def _remove_mean(config: GasConfig, rhs):
+    # Without an outlet the Neumann/periodic problem is singular; its
+    # solvability condition is a zero-mean right-hand side.
+    return rhs if config.has_outlet else rhs - jnp.mean(rhs)
+
+
+def _pcg(matvec, precond, b, tol, maxiter):
+    x = precond(b)
+    r = b - matvec(x)
+    z = precond(r)
+    bnorm = jnp.sqrt(jnp.vdot(b, b))
+    thresh = (tol * bnorm) ** 2
+
+    def cond(c):
+        _, r, _, _, _, k = c
+        return (jnp.vdot(r, r) > thresh) & (k < maxiter)
+
+    def body(c):
+        x, r, z, p, rz, k = c
+        ap = matvec(p)
+        alpha = rz / jnp.vdot(p, ap)
+        x = x + alpha * p
+        r = r - alpha * ap
+        z = precond(r)
+        rz_new = jnp.vdot(r, z)
+        p = z + (rz_new / rz) * p
+        return x, r, z, p, rz_new, k + 1
+
+    init = (x, r, z, z, jnp.vdot(r, z), 0)
+    return jax.lax.while_loop(cond, body, init)[0]
+
+
+def solve_phi(config: GasConfig, eps_faces, rhs):
+    """Solve ∇·(ε ∇φ) = rhs for φ at cell centres (shape ``config.shape``)."""
+    pinv = laplacian_pinv(config)
+    rhs = _remove_mean(config, rhs)
+    if not config.variable_eps:
+        return pinv(rhs)
+
+    def matvec(phi):
+        return _remove_mean(config, weighted_laplacian(config, eps_faces, phi))
+
+    def precond(r):
+        return _remove_mean(config, pinv(r))
+
+    def solve(mv, b):
+        return _pcg(mv, precond, b, config.cg_tol, config.cg_maxiter)
+
+    return jax.lax.custom_linear_solve(matvec, rhs, solve, symmetric=True)
+
+
+def project(config: GasConfig, u_star, eps_old, eps_new, dt):
+    """Project ``u_star`` onto ε-weighted continuity.
+
+    Args:
+      u_star: face velocities after momentum and penalisation [m/s].
+      eps_old, eps_new: gas volume fraction at t^n and t^{n+1}, cell centres.
+      dt: time step [s] (traced).
+    Returns:
+      ``(u, phi)``: corrected face velocities [m/s] and φ = p Δt/ρ [m²/s].
+    """
+    eps_faces = st.faces_of_scalar(config, eps_new)
+    mass = tuple(e * v for e, v in zip(eps_faces, u_star))
+    rhs = st.divergence(config, mass) + (eps_new - eps_old) / dt
+    phi = solve_phi(config, eps_faces, rhs)
+    grad = st.gradient(config, phi, st.pressure_sides)
+    return tuple(v - g for v, g in zip(u_star, grad)), phi

@@ -1,0 +1,187 @@
+"""Host-side construction of gas parameters, with the input checks.
+
+Every refusal names the offending parameter and the allowed or safe value.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import scipy.ndimage
+
+from jaxdpi.cfd import _geometry as geo
+from jaxdpi.cfd._config import GasConfig
+from jaxdpi.cfd._step import GasParams
+
+AIR_RHO = 1.2  # kg/m³, air at 20 °C
+AIR_NU = 1.5e-5  # m²/s
+CFL_MAX = 0.5  # advective Courant number of the limited forward-Euler scheme
+DIFFUSION_MAX = 1.0 / 6.0  # ν Δt / h² stability bound of explicit 3-D diffusion
+MIN_CELLS_ACROSS = 8
+LPM = 1e-3 / 60.0  # m³/s per L/min
+
+
+def safe_time_step(spacing, peak_speed, nu):
+    """Largest Δt [s] meeting the CFL (u Δt/h ≤ 0.5) and diffusion (ν Δt/h² ≤ 1/6) limits."""
+    limits = [DIFFUSION_MAX * spacing**2 / nu]
+    if peak_speed > 0:
+        limits.append(CFL_MAX * spacing / peak_speed)
+    return float(min(limits))
+
+
+def check_time_step(dt, spacing, peak_speed, nu, nu_t_max=0.0):
+    """Refuse a Δt above the CFL or diffusion limit, quoting the safe value."""
+    cfl = peak_speed * dt / spacing
+    if cfl > CFL_MAX:
+        raise ValueError(
+            f"dt={dt:.4g} s violates the CFL limit for spacing={spacing:.4g} m and peak inlet "
+            f"speed {peak_speed:.4g} m/s (Courant {cfl:.3g} > {CFL_MAX}); use "
+            f"dt <= {CFL_MAX * spacing / peak_speed:.4g} s"
+        )
+    nu_eff = nu + nu_t_max
+    diff = nu_eff * dt / spacing**2
+    if diff > DIFFUSION_MAX:
+        raise ValueError(
+            f"dt={dt:.4g} s violates the diffusion limit for spacing={spacing:.4g} m and "
+            f"viscosity {nu_eff:.4g} m²/s (ν dt/h² = {diff:.3g} > 1/6); use "
+            f"dt <= {DIFFUSION_MAX * spacing**2 / nu_eff:.4g} s"
+        )
+
+
+def check_positive(name, value):
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name}={value!r} must be a positive number")
+
+
+def check_resolution(spacing, diameter):
+    cells = diameter / spacing
+    if cells < MIN_CELLS_ACROSS:
+        raise ValueError(
+            f"spacing={spacing:.4g} m puts only {cells:.3g} cells across the "
+            f"{diameter * 1e3:.3g} mm tube; at least {MIN_CELLS_ACROSS} are needed: use "
+            f"spacing <= {diameter / MIN_CELLS_ACROSS:.4g} m"
+        )
+
+
+def check_flow_path(config: GasConfig, chi_c, inlet_open):
+    """Refuse a geometry in which no gas path joins the inlet to the outlet."""
+    fluid = chi_c < 0.5
+    labels, _ = scipy.ndimage.label(fluid)
+    axis, side = config.inlet
+    inlet_cells = np.take(labels, 0 if side == 0 else -1, axis=axis)[
+        np.squeeze(inlet_open, axis) > 0.5
+    ]
+    out_ids = set()
+    for d, sides in enumerate(config.bc):
+        for s, kind in enumerate(sides):
+            if kind == "outlet":
+                out_ids |= set(np.unique(np.take(labels, 0 if s == 0 else -1, axis=d)))
+    out_ids.discard(0)
+    in_ids = set(np.unique(inlet_cells)) - {0}
+    if not in_ids:
+        raise ValueError("geometry: the inlet face has no open gas cell")
+    if not in_ids & out_ids:
+        raise ValueError(
+            "geometry: the flow path is blocked — no gas cell connects the inlet to the "
+            "outlet; remove the obstruction (e.g. plug_x=None)"
+        )
+
+
+def _params(config, chi, chi_c, profile, *, rho, nu, dt, eta, rate, peak, cs):
+    f = lambda v: jnp.asarray(v, dtype=jnp.float64)  # noqa: E731
+    return GasParams(
+        config=config,
+        rho=f(rho),
+        nu=f(nu),
+        dt=f(dt),
+        eta=f(eta),
+        inlet_rate=f(rate),
+        inlet_peak=f(peak),
+        cs=f(cs),
+        chi=tuple(f(c) for c in chi),
+        chi_c=f(chi_c),
+        inlet_profile=f(profile),
+    )
+
+
+def screen_haler(
+    spacing=0.2e-3,
+    *,
+    peak_flow_lpm=None,
+    ramp_rate=None,
+    t_ramp=0.2,
+    dt=None,
+    model="dynamic",
+    geometry: geo.ScreenHaler | None = None,
+    rho=AIR_RHO,
+    nu=AIR_NU,
+    cs=0.17,
+    variable_eps=False,
+):
+    """Parameters for the screen-haler (PHYSICS.md §6).
+
+    Give the inhalation either as ``peak_flow_lpm`` [L/min] reached at
+    ``t_ramp`` [s] (paper: 70 and 40) or as ``ramp_rate`` [m/s²] (paper: 150
+    and 75) with the plateau at the 70 L/min speed... unless both are given,
+    in which case the ramp rate is used up to the given peak flow.
+    ``dt=None`` picks 0.9 × the safe step. Returns :class:`GasParams`.
+    """
+    geom = geometry or geo.ScreenHaler()
+    check_positive("spacing", spacing)
+    check_resolution(spacing, geom.diameter)
+    if peak_flow_lpm is None and ramp_rate is None:
+        peak_flow_lpm = 70.0
+    if peak_flow_lpm is not None:
+        check_positive("peak_flow_lpm", peak_flow_lpm)
+    if ramp_rate is not None:
+        check_positive("ramp_rate", ramp_rate)
+    check_positive("t_ramp", t_ramp)
+    shape, origin = geom.box(spacing)
+    bc = (("outlet", "wall"), ("wall", "wall"), ("wall", "wall"))
+    config = GasConfig(
+        shape=shape, spacing=spacing, origin=tuple(float(o) for o in origin), bc=bc,
+        inlet=(2, 1), model=model, variable_eps=variable_eps,
+    )
+    chi, chi_c = geo.indicators(config, geom.sdf)
+    profile = geo.inlet_profile(config, geom.sdf)
+    check_flow_path(config, chi_c, profile)
+    open_area = float(profile.sum()) * spacing**2
+    q_peak = (peak_flow_lpm if peak_flow_lpm is not None else 70.0) * LPM
+    peak = q_peak / open_area
+    rate = ramp_rate if ramp_rate is not None else peak / t_ramp
+    if dt is None:
+        dt = 0.9 * safe_time_step(spacing, peak, nu)
+    check_positive("dt", dt)
+    check_time_step(dt, spacing, peak, nu)
+    # η ≪ Δt: solid faces keep 1e-6 of their velocity per step.
+    eta = 1e-6 * dt
+    return _params(config, chi, chi_c, profile, rho=rho, nu=nu, dt=dt, eta=eta,
+                   rate=rate, peak=peak, cs=cs)
+
+
+def periodic_pipe(diameter, cells_across, length_cells=4, *, nu, rho=1.0, dt, model="none",
+                  margin_cells=2):
+    """A straight round pipe along a periodic x, walls on the y and z box faces."""
+    check_positive("diameter", diameter)
+    h = diameter / cells_across
+    check_resolution(h, diameter)
+    n = int(cells_across + 2 * margin_cells)
+    shape = (int(length_cells), n, n)
+    origin = (0.0, -0.5 * n * h, -0.5 * n * h)
+    bc = (("periodic", "periodic"), ("wall", "wall"), ("wall", "wall"))
+    config = GasConfig(shape=shape, spacing=h, origin=origin, bc=bc, model=model)
+    sdf = geo.pipe_sdf(0.5 * diameter, 0.0, 0.0)
+    chi, chi_c = geo.indicators(config, sdf)
+    check_time_step(dt, h, 0.0, nu)
+    return _params(config, chi, chi_c, np.zeros((1, 1, 1)), rho=rho, nu=nu, dt=dt,
+                   eta=1e-6 * dt, rate=0.0, peak=0.0, cs=0.17)
+
+
+def periodic_box(shape, spacing, *, nu, dt, rho=1.0, model="none", cs=0.17,
+                 variable_eps=False):
+    """A fully periodic box without solids (Taylor–Green, decaying turbulence)."""
+    config = GasConfig(shape=tuple(shape), spacing=spacing, model=model,
+                       variable_eps=variable_eps)
+    chi = tuple(np.zeros(config.face_shape(d)) for d in range(3))
+    return _params(config, chi, np.zeros(config.shape), np.zeros((1, 1, 1)), rho=rho,
+                   nu=nu, dt=dt, eta=1.0, rate=0.0, peak=0.0, cs=cs)

@@ -1,0 +1,199 @@
+"""The gas step: ``step(params, state, forcing) -> state``.
+
+One forward-Euler step of the volume-fraction momentum equation with
+sub-grid viscosity, implicit Brinkman penalisation of the solid and an
+ε-weighted projection (PHYSICS.md §5):
+
+1. ν_t from the configured model at t^n;
+2. (ε u)* = ε^n u^n + Δt [−∇·(ε u u) + ∇·(ε ν_eff (∇u + ∇uᵀ)) + f/ρ],
+   u* = (ε u)* / ε^{n+1};
+3. implicit Brinkman penalisation u** = u* / (1 + Δt K), K = χ / (η + Δt (1 − χ)),
+   :func:`penalise` — unconditionally stable, so cells that are almost solid
+   do not limit Δt (Angot, Bruneau & Fabrie, Numer. Math. 81 (1999) 497);
+4. wall, inlet and outlet values on the box faces at t^{n+1};
+5. projection onto ∂ε/∂t + ∇·(ε u) = 0 (:mod:`._pressure`).
+
+Everything physical is a traced leaf of :class:`GasParams` (so ``vmap`` and
+``grad`` reach it); only the discretisation (:class:`GasConfig`) is static.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from jaxdpi.cfd import _les
+from jaxdpi.cfd import _momentum as mom
+from jaxdpi.cfd import _pressure
+from jaxdpi.cfd import _staggered as st
+from jaxdpi.cfd._config import GasConfig
+
+
+class GasParams(eqx.Module):
+    """Physical parameters and geometry (all arrays are traced).
+
+    Attributes:
+      config: static discretisation.
+      rho: gas density [kg/m³]; nu: kinematic viscosity [m²/s]; dt: step [s].
+      eta: penalisation time [s] (permeability / ν); small → impermeable.
+      inlet_rate: inlet ramp rate [m/s²]; inlet_peak: plateau speed [m/s].
+        The inlet speed is ``min(inlet_rate · t, inlet_peak)``.
+      cs: Smagorinsky constant (model ``"smagorinsky"``).
+      chi: solid indicator on the faces of each component, 3 arrays of
+        ``config.face_shape(d)``, values in [0, 1].
+      chi_c: solid indicator at cell centres, ``config.shape``.
+      inlet_profile: fraction of each inlet-face cell that is open, shape of
+        the inlet box face with a singleton on the inlet axis; zeros if none.
+    """
+
+    config: GasConfig = eqx.field(static=True)
+    rho: jax.Array
+    nu: jax.Array
+    dt: jax.Array
+    eta: jax.Array
+    inlet_rate: jax.Array
+    inlet_peak: jax.Array
+    cs: jax.Array
+    chi: tuple
+    chi_c: jax.Array
+    inlet_profile: jax.Array
+
+
+class GasState(eqx.Module):
+    """Evolving gas fields.
+
+    Attributes:
+      t: time [s]; u: face velocities, 3 arrays [m/s]; p: pressure at cell
+      centres [Pa] (gauge, outlet = 0); eps: gas volume fraction at cell
+      centres; nu_t: eddy viscosity used in the last step [m²/s]; c2: the
+      dynamic coefficient C² in use (cell centres); n: steps taken.
+    """
+
+    t: jax.Array
+    u: tuple
+    p: jax.Array
+    eps: jax.Array
+    nu_t: jax.Array
+    c2: jax.Array
+    n: jax.Array
+
+
+class GasForcing(eqx.Module):
+    """What the particles impose on the gas over one step.
+
+    Attributes:
+      eps: gas volume fraction at t^{n+1}, cell centres.
+      force: momentum source per unit mixture volume on the faces of each
+        component [N/m³] (e.g. Σ_p β_p (v_p − u@p) / V_cell).
+    """
+
+    eps: jax.Array
+    force: tuple
+
+
+def inlet_speed(params: GasParams, t):
+    """Inlet speed [m/s] at time t [s]: linear ramp, then plateau."""
+    return jnp.minimum(params.inlet_rate * t, params.inlet_peak)
+
+
+def init_state(params: GasParams, u=None) -> GasState:
+    """Gas at rest (or with face velocities ``u``), ε ≡ 1, at t = 0."""
+    cfg = params.config
+    if u is None:
+        u = tuple(jnp.zeros(cfg.face_shape(d)) for d in range(3))
+    zeros = jnp.zeros(cfg.shape)
+    return GasState(
+        t=jnp.asarray(0.0), u=tuple(jnp.asarray(c) for c in u), p=zeros,
+        eps=jnp.ones(cfg.shape), nu_t=zeros, c2=zeros, n=jnp.asarray(0, dtype=jnp.int32),
+    )
+
+
+def no_forcing(params: GasParams, state: GasState) -> GasForcing:
+    """Forcing for a gas without particles: ε unchanged, no momentum source."""
+    cfg = params.config
+    force = tuple(jnp.zeros(cfg.face_shape(d)) for d in range(3))
+    return GasForcing(eps=state.eps, force=force)
+
+
+def _set_plane(x, axis, index, value):
+    idx = [slice(None)] * x.ndim
+    idx[axis] = slice(index, index + 1)
+    return x.at[tuple(idx)].set(value)
+
+
+def apply_box_bc(params: GasParams, u, t):
+    """Impose wall/inlet normal velocities and outlet zero gradient on the box faces."""
+    cfg = params.config
+    u = list(u)
+    for d in range(3):
+        if cfg.periodic(d):
+            continue
+        n = u[d].shape[d] - 1
+        for side, (b, inner) in enumerate(((0, 1), (n, n - 1))):
+            kind = cfg.bc[d][side]
+            if kind == "outlet":
+                value = st._take(u[d], d, inner, inner + 1)
+            elif cfg.inlet == (d, side):
+                # Inflow points into the box: +axis on the lower face.
+                sign = 1.0 if side == 0 else -1.0
+                value = sign * inlet_speed(params, t) * params.inlet_profile
+            else:
+                value = 0.0
+            u[d] = _set_plane(u[d], d, b, value)
+    return tuple(u)
+
+
+def penalise(u, chi, dt, eta):
+    """Implicit Brinkman penalisation of face velocities ``u`` [m/s].
+
+    Solves ``(u** − u)/Δt = −K u**`` with the permeability-like coefficient
+    ``K = χ / (η + Δt (1 − χ))`` [1/s]. For η ≪ Δt this is the volume-weighted
+    penalisation ``u** = (1 − χ) u`` of Kajishima et al., JSME Int. J. B 44
+    (2001) 526 (see also Breugem, J. Comput. Phys. 231 (2012) 4469): a face that
+    is a fraction χ solid keeps the fluid share of its velocity, which places
+    the no-slip surface on the χ = ½ contour; fully solid faces keep a fraction
+    η/(η + Δt). A uniform η alone (K = χ/η) would make every partly solid face
+    a wall and shrink the pipe by about half a cell (tested: −6 % centreline
+    velocity at 16 cells across against −1 % with this form).
+    """
+    k = chi / (eta + dt * (1.0 - chi))
+    return u / (1.0 + dt * k)
+
+
+def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
+    """Advance the gas by ``params.dt`` (pure; jit, vmap and grad apply)."""
+    cfg = params.config
+    dt = params.dt
+    nut, c2 = _les.eddy_viscosity(
+        cfg, state.u, params.cs, params.nu, 1.0 - params.chi_c, state.c2, state.n
+    )
+    adv = mom.advection(cfg, state.u, state.eps, dt)
+    visc = mom.viscous(cfg, state.u, state.eps, params.nu + nut)
+    eps_old = st.faces_of_scalar(cfg, state.eps)
+    eps_new = st.faces_of_scalar(cfg, forcing.eps)
+    u_star = tuple(
+        penalise((e0 * v + dt * (a + w + f / params.rho)) / e1, chi, dt, params.eta)
+        for e0, e1, v, a, w, f, chi in zip(
+            eps_old, eps_new, state.u, adv, visc, forcing.force, params.chi
+        )
+    )
+    t_new = state.t + dt
+    u_star = apply_box_bc(params, u_star, t_new)
+    u_new, phi = _pressure.project(cfg, u_star, state.eps, forcing.eps, dt)
+    return GasState(
+        t=t_new, u=u_new, p=params.rho * phi / dt, eps=forcing.eps, nu_t=nut, c2=c2,
+        n=state.n + 1,
+    )
+
+
+def advance(params: GasParams, state: GasState, n_steps: int) -> GasState:
+    """``n_steps`` particle-free steps in one ``fori_loop`` (jit with n static)."""
+
+    def body(_, s):
+        return step(params, s, no_forcing(params, s))
+
+    return jax.lax.fori_loop(0, n_steps, body, state)
+
+
+advance_jit = eqx.filter_jit(advance)
