@@ -38,6 +38,9 @@ class GasConfig:
         constant-coefficient solve, exact for ε ≡ 1.
       cg_tol, cg_maxiter: relative residual and iteration cap of that CG.
       dynamic_every: recompute the dynamic coefficient every this many steps.
+      projections: penalise-and-project passes per step (≥ 1); a second pass
+        removes most of the flow that the first projection pushes through the
+        solid (see :func:`jaxdpi.cfd._step.step`).
     """
 
     shape: tuple[int, int, int]
@@ -50,6 +53,7 @@ class GasConfig:
     cg_tol: float = 1e-10
     cg_maxiter: int = 500
     dynamic_every: int = 4
+    projections: int = 2
 
     def __post_init__(self):
         if len(self.shape) != 3 or len(self.bc) != 3:
@@ -66,6 +70,8 @@ class GasConfig:
             axis, side = self.inlet
             if self.bc[axis][side] != "wall":
                 raise ValueError(f"inlet={self.inlet}: the inlet must sit on a 'wall' box face")
+        if self.projections < 1:
+            raise ValueError(f"projections={self.projections}: must be >= 1")
         if self.dynamic_every < 1:
             raise ValueError(f"dynamic_every={self.dynamic_every}: must be >= 1")
         if min(self.shape) < 2:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxdpi.cfd import _staggered as st
 from jaxdpi.cfd._config import GasConfig
@@ -55,12 +56,12 @@ def filter_2delta(config: GasConfig, q):
 
 
 _PAIRS = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
-_WEIGHTS = jnp.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
+_WEIGHTS = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
 
 
 def _norm(s):
     """|S| = sqrt(2 S_ij S_ij) for a stacked (6, ...) tensor in _PAIRS order."""
-    return jnp.sqrt(2 * jnp.tensordot(_WEIGHTS, s**2, axes=1))
+    return st.safe_sqrt(2 * jnp.tensordot(_WEIGHTS, s**2, axes=1))
 
 
 def lilly_coefficient(config: GasConfig, u):
@@ -76,12 +77,15 @@ def lilly_coefficient(config: GasConfig, u):
     uu = jnp.stack([uc[i] * uc[j] for i, j in _PAIRS])
     filtered = filter_2delta(config, jnp.concatenate([s, uc, uu, s_norm * s]))
     s_hat, u_hat, uu_hat, ss_hat = filtered[:6], filtered[6:9], filtered[9:15], filtered[15:]
-    l = uu_hat - jnp.stack([u_hat[i] * u_hat[j] for i, j in _PAIRS])
-    l = l - jnp.concatenate([jnp.broadcast_to(jnp.mean(l[:3], axis=0), (3,) + l.shape[1:]),
-                             jnp.zeros_like(l[3:])])
-    m = 2 * delta**2 * (ss_hat - 4 * _norm(s_hat) * s_hat)
-    lm = jnp.tensordot(_WEIGHTS, l * m, axes=1)
-    mm = jnp.tensordot(_WEIGHTS, m * m, axes=1)
+    s_hat_norm = _norm(s_hat)
+    trace = sum(uu_hat[i] - u_hat[i] ** 2 for i in range(3)) / 3
+    lm = mm = 0.0
+    for k, (i, j) in enumerate(_PAIRS):
+        weight = 1.0 if i == j else 2.0
+        l_ij = uu_hat[k] - u_hat[i] * u_hat[j] - (trace if i == j else 0.0)
+        m_ij = 2 * delta**2 * (ss_hat[k] - 4 * s_hat_norm * s_hat[k])
+        lm = lm + weight * l_ij * m_ij
+        mm = mm + weight * m_ij * m_ij
     lm, mm = filter_2delta(config, jnp.stack([lm, mm]))
     # Double-where keeps gradients finite where ⟨MM⟩ = 0.
     ok = mm > 1e-300

@@ -182,10 +182,16 @@ def center_strain(config: GasConfig, u):
     return s
 
 
+def safe_sqrt(x):
+    """sqrt with a finite (zero) gradient at 0 (fluid at rest has |S| = 0)."""
+    pos = x > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
+
+
 def strain_norm(s):
     """|S| = sqrt(2 S_ij S_ij) from the dict of :func:`center_strain` [1/s]."""
     sq = sum(v**2 if i == j else 2 * v**2 for (i, j), v in s.items())
-    return jnp.sqrt(2 * sq)
+    return safe_sqrt(2 * sq)
 
 
 def cell_velocity(config: GasConfig, u):

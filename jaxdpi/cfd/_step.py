@@ -179,8 +179,22 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
         )
     )
     t_new = state.t + dt
-    u_star = apply_box_bc(params, u_star, t_new)
-    u_new, phi = _pressure.project(cfg, u_star, state.eps, forcing.eps, dt)
+    u_new = apply_box_bc(params, u_star, t_new)
+    phi = 0.0
+    for k in range(cfg.projections):
+        if k > 0:
+            # Re-penalise what the projection put into the solid and project
+            # again: alternating the two constraints drives the leak through
+            # the solid down (the pressure is the sum of the φ's). Only the
+            # solid half of the indicator ramp is re-penalised, so faces on
+            # the wall contour (χ = ½) keep the single volume weighting.
+            u_new = tuple(
+                penalise(v, jnp.clip(2 * c - 1, 0.0, 1.0), dt, params.eta)
+                for v, c in zip(u_new, params.chi)
+            )
+            u_new = apply_box_bc(params, u_new, t_new)
+        u_new, dphi = _pressure.project(cfg, u_new, state.eps, forcing.eps, dt)
+        phi = phi + dphi
     return GasState(
         t=t_new, u=u_new, p=params.rho * phi / dt, eps=forcing.eps, nu_t=nut, c2=c2,
         n=state.n + 1,
