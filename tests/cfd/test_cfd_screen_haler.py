@@ -1,0 +1,65 @@
+"""Screen-haler geometry (PHYSICS.md §6): flux conservation and bad input."""
+
+import numpy as np
+import pytest
+
+from jaxdpi import cfd
+from jaxdpi.cfd import _setup
+
+COARSE = 7e-3 / 8  # the coarsest spacing allowed: 8 cells across the tube
+
+
+def test_volume_flux_inlet_to_outlet_within_one_percent():
+    """Gas flux through the outlet plane equals the 70 L/min inlet flux.
+
+    The flux is summed over faces inside the wall contour (χ < ½) only, so
+    flow that the projection pushes through the penalised solid counts as
+    lost; the discrete total including the solid is conserved to round-off.
+    """
+    params = cfd.screen_haler(COARSE, peak_flow_lpm=70.0, t_ramp=1e-3)
+    state = cfd.advance_jit(params, cfd.init_state(params), 300)
+    h = params.config.spacing
+    u = [np.asarray(c) for c in state.u]
+    chi = [np.asarray(c) for c in params.chi]
+    q_in = -u[2][:, :, -1].sum() * h * h
+    np.testing.assert_allclose(q_in, 70.0 * _setup.LPM, rtol=1e-12)
+    i_out = int(round(-params.config.origin[0] / h))  # face nearest x = 0
+    q_out = -(u[0][i_out] * (chi[0][i_out] < 0.5)).sum() * h * h
+    q_all = -u[0][i_out].sum() * h * h
+    assert abs(q_all / q_in - 1) < 1e-10
+    assert abs(q_out / q_in - 1) < 0.01, q_out / q_in - 1
+
+
+def test_time_step_above_cfl_is_refused_with_safe_value():
+    with pytest.raises(ValueError, match=r"dt=0\.0001 s violates the CFL limit.*use dt <= "):
+        cfd.screen_haler(COARSE, peak_flow_lpm=70.0, dt=1e-4)
+    safe = cfd.safe_time_step(COARSE, 30.0, _setup.AIR_NU)
+    cfd.check_time_step(safe, COARSE, 30.0, _setup.AIR_NU)  # the quoted value passes
+    with pytest.raises(ValueError, match="CFL"):
+        cfd.check_time_step(1.01 * safe, COARSE, 30.0, _setup.AIR_NU)
+
+
+def test_time_step_above_diffusion_limit_is_refused():
+    with pytest.raises(ValueError, match=r"diffusion limit.*use dt <= "):
+        cfd.periodic_pipe(1.0, 8, nu=1.0, dt=1.0)
+
+
+def test_blocked_flow_path_is_refused():
+    plugged = cfd.ScreenHaler(plug_x=20e-3)
+    with pytest.raises(ValueError, match="flow path is blocked"):
+        cfd.screen_haler(COARSE, geometry=plugged)
+
+
+def test_grid_too_coarse_for_eight_cells_is_refused():
+    with pytest.raises(ValueError, match=r"spacing=0\.001 m.*at least 8.*spacing <= 0\.000875"):
+        cfd.screen_haler(1e-3)
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    ({"peak_flow_lpm": 0.0}, "peak_flow_lpm"),
+    ({"peak_flow_lpm": -40.0}, "peak_flow_lpm"),
+    ({"ramp_rate": -150.0}, "ramp_rate"),
+])
+def test_non_positive_flow_rate_is_refused(kwargs, name):
+    with pytest.raises(ValueError, match=f"{name}=.* must be a positive number"):
+        cfd.screen_haler(COARSE, **kwargs)
