@@ -1,0 +1,43 @@
+"""Matplotlib figures of the gas (never imported by the core modules)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+
+
+def midplane_speed(params, state, path, title=None):
+    """Velocity magnitude on the y = 0 mid-plane (x–z), style of the paper's Fig. 5.
+
+    Solid cells (χ > ½) are masked. Written atomically to ``path`` (PNG).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from jaxdpi.cfd._diagnostics import cell_fields
+
+    cfg = params.config
+    fields = cell_fields(params, state)
+    j = cfg.shape[1] // 2
+    speed = np.linalg.norm(fields["velocity"][:, j, :, :], axis=-1)
+    speed = np.ma.masked_where(fields["solid"][:, j, :] > 0.5, speed)
+    h = cfg.spacing
+    x0, _, z0 = cfg.origin
+    extent = [1e3 * x0, 1e3 * (x0 + cfg.shape[0] * h), 1e3 * z0, 1e3 * (z0 + cfg.shape[2] * h)]
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    im = ax.imshow(speed.T, origin="lower", extent=extent, cmap="jet", aspect="equal")
+    fig.colorbar(im, ax=ax, label="|u| [m/s]", shrink=0.8)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("z [mm]")
+    ax.set_title(title or f"mid-plane velocity magnitude, t = {1e3 * float(state.t):.2f} ms")
+    fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(suffix=".png", dir=os.path.dirname(os.path.abspath(path)))
+    os.close(fd)
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
