@@ -19,6 +19,8 @@ import dataclasses
 
 BOX_FACE_KINDS = ("periodic", "wall", "outlet")
 SGS_MODELS = ("none", "smagorinsky", "dynamic")
+ADVECTION_SCHEMES = ("van_leer", "central")
+TIME_SCHEMES = ("euler", "ab2")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,6 +40,11 @@ class GasConfig:
         constant-coefficient solve, exact for ε ≡ 1.
       cg_tol, cg_maxiter: relative residual and iteration cap of that CG.
       dynamic_every: recompute the dynamic coefficient every this many steps.
+      advection: ``"van_leer"`` (limited, robust, numerically dissipative:
+        jax-cfd's default) or ``"central"`` (second order, kinetic-energy
+        conserving, for LES validation; use with ``"ab2"``).
+      time_scheme: ``"euler"`` (forward Euler, as jax-cfd) or ``"ab2"``
+        (Adams–Bashforth 2 on the explicit terms; halves the diffusion limit).
       projections: penalise-and-project passes per step (≥ 1); a second pass
         removes most of the flow that the first projection pushes through the
         solid (see :func:`jaxdpi.cfd._step.step`).
@@ -54,6 +61,8 @@ class GasConfig:
     cg_maxiter: int = 500
     dynamic_every: int = 4
     projections: int = 2
+    advection: str = "van_leer"
+    time_scheme: str = "euler"
 
     def __post_init__(self):
         if len(self.shape) != 3 or len(self.bc) != 3:
@@ -70,6 +79,10 @@ class GasConfig:
             axis, side = self.inlet
             if self.bc[axis][side] != "wall":
                 raise ValueError(f"inlet={self.inlet}: the inlet must sit on a 'wall' box face")
+        if self.advection not in ADVECTION_SCHEMES:
+            raise ValueError(f"advection={self.advection!r}: allowed {ADVECTION_SCHEMES}")
+        if self.time_scheme not in TIME_SCHEMES:
+            raise ValueError(f"time_scheme={self.time_scheme!r}: allowed {TIME_SCHEMES}")
         if self.projections < 1:
             raise ValueError(f"projections={self.projections}: must be >= 1")
         if self.dynamic_every < 1:

@@ -20,7 +20,7 @@ def _van_leer(r):
     return (r + jnp.abs(r)) / (1 + jnp.abs(r))
 
 
-def _limited_flux(q_pad, vel, axis, dt, h):
+def _limited_flux(q_pad, vel, axis, dt, h, central=False):
     """Fluxes ``vel · q_face`` at the m+1 interfaces of an m-entry array.
 
     ``q_pad`` is q padded by 2 ghosts each side along ``axis``; ``vel`` holds
@@ -28,6 +28,8 @@ def _limited_flux(q_pad, vel, axis, dt, h):
     """
     m = q_pad.shape[axis] - 4
     qm2, qm1, q0, qp1 = (st._take(q_pad, axis, k, k + m + 1) for k in range(4))
+    if central:
+        return vel * 0.5 * (qm1 + q0)
     pos = vel >= 0
     up = jnp.where(pos, qm1, q0)
     down = jnp.where(pos, q0, qm1)
@@ -60,7 +62,7 @@ def advection(config: GasConfig, u, eps, dt):
                 va = st.close_periodic(mass[a], a, config.periodic(a))
                 vel = st.to_faces_avg(va, d, st.tangential_sides(config, d))
                 q_pad = st.pad_center(u[d], a, st.tangential_sides(config, a), 2)
-            flux = _limited_flux(q_pad, vel, a, dt, h)
+            flux = _limited_flux(q_pad, vel, a, dt, h, config.advection == "central")
             total = total - st.to_centers_diff(flux, a, False, h)
         out.append(total)
     return tuple(out)

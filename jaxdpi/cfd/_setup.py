@@ -178,10 +178,10 @@ def periodic_pipe(diameter, cells_across, length_cells=4, *, nu, rho=1.0, dt, mo
 
 
 def periodic_box(shape, spacing, *, nu, dt, rho=1.0, model="none", cs=0.17,
-                 variable_eps=False):
+                 variable_eps=False, advection="van_leer", time_scheme="euler"):
     """A fully periodic box without solids (Taylor–Green, decaying turbulence)."""
     config = GasConfig(shape=tuple(shape), spacing=spacing, model=model,
-                       variable_eps=variable_eps)
+                       variable_eps=variable_eps, advection=advection, time_scheme=time_scheme)
     chi = tuple(np.zeros(config.face_shape(d)) for d in range(3))
     return _params(config, chi, np.zeros(config.shape), np.zeros((1, 1, 1)), rho=rho,
                    nu=nu, dt=dt, eta=1.0, rate=0.0, peak=0.0, cs=cs)

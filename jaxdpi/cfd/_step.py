@@ -67,7 +67,9 @@ class GasState(eqx.Module):
       t: time [s]; u: face velocities, 3 arrays [m/s]; p: pressure at cell
       centres [Pa] (gauge, outlet = 0); eps: gas volume fraction at cell
       centres; nu_t: eddy viscosity used in the last step [m²/s]; c2: the
-      dynamic coefficient C² in use (cell centres); n: steps taken.
+      dynamic coefficient C² in use (cell centres); n: steps taken;
+      rhs: explicit momentum tendency of the last step (3 face arrays,
+      [m/s²], ε-weighted), used by the Adams–Bashforth scheme.
     """
 
     t: jax.Array
@@ -77,6 +79,7 @@ class GasState(eqx.Module):
     nu_t: jax.Array
     c2: jax.Array
     n: jax.Array
+    rhs: tuple
 
 
 class GasForcing(eqx.Module):
@@ -106,6 +109,7 @@ def init_state(params: GasParams, u=None) -> GasState:
     return GasState(
         t=jnp.asarray(0.0), u=tuple(jnp.asarray(c) for c in u), p=zeros,
         eps=jnp.ones(cfg.shape), nu_t=zeros, c2=zeros, n=jnp.asarray(0, dtype=jnp.int32),
+        rhs=tuple(jnp.zeros(cfg.face_shape(d)) for d in range(3)),
     )
 
 
@@ -172,11 +176,15 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
     visc = mom.viscous(cfg, state.u, state.eps, params.nu + nut)
     eps_old = st.faces_of_scalar(cfg, state.eps)
     eps_new = st.faces_of_scalar(cfg, forcing.eps)
+    rhs = tuple(a + w + f / params.rho for a, w, f in zip(adv, visc, forcing.force))
+    if cfg.time_scheme == "ab2":
+        first = state.n == 0
+        incr = tuple(jnp.where(first, r, 1.5 * r - 0.5 * r0) for r, r0 in zip(rhs, state.rhs))
+    else:
+        incr = rhs
     u_star = tuple(
-        penalise((e0 * v + dt * (a + w + f / params.rho)) / e1, chi, dt, params.eta)
-        for e0, e1, v, a, w, f, chi in zip(
-            eps_old, eps_new, state.u, adv, visc, forcing.force, params.chi
-        )
+        penalise((e0 * v + dt * r) / e1, chi, dt, params.eta)
+        for e0, e1, v, r, chi in zip(eps_old, eps_new, state.u, incr, params.chi)
     )
     t_new = state.t + dt
     u_new = apply_box_bc(params, u_star, t_new)
@@ -197,7 +205,7 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
         phi = phi + dphi
     return GasState(
         t=t_new, u=u_new, p=params.rho * phi / dt, eps=forcing.eps, nu_t=nut, c2=c2,
-        n=state.n + 1,
+        n=state.n + 1, rhs=rhs,
     )
 
 

@@ -4,6 +4,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from jaxdpi import cfd
 
@@ -21,8 +22,8 @@ def _probe(params, rate):
     return -ux[0, ny // 2, axis_k]
 
 
-def test_grad_outlet_probe_wrt_ramp_rate_matches_central_differences():
-    params = cfd.screen_haler(COARSE, ramp_rate=150.0, peak_flow_lpm=70.0, model="dynamic")
+def _check_grad(model):
+    params = cfd.screen_haler(COARSE, ramp_rate=150.0, peak_flow_lpm=70.0, model=model)
     # One compiled function serves both the gradient and the finite differences.
     f = jax.jit(jax.value_and_grad(lambda r: _probe(params, r)))
     rate = jnp.asarray(150.0)
@@ -31,6 +32,16 @@ def test_grad_outlet_probe_wrt_ramp_rate_matches_central_differences():
     fd = (f(rate + step)[0] - f(rate - step)[0]) / (2 * step)
     assert float(jnp.abs(g)) > 0
     np.testing.assert_allclose(float(g), float(fd), rtol=1e-6)
+
+
+def test_grad_outlet_probe_wrt_ramp_rate_matches_central_differences():
+    """Through 20 LES steps (Smagorinsky: the dynamic variant compiles ~3x longer)."""
+    _check_grad("smagorinsky")
+
+
+@pytest.mark.slow
+def test_grad_through_dynamic_model_matches_central_differences():
+    _check_grad("dynamic")
 
 
 def test_flow_rate_sweep_does_not_recompile_and_vmaps():

@@ -1,0 +1,164 @@
+"""Decaying isotropic turbulence: dynamic coefficient and coarse-LES energy decay.
+
+A periodic box of side 2π holds a random solenoidal field with the spectrum
+E(k) ∝ k⁴ exp(−2 (k/k0)²) (k0 = 3, u_rms = 1). The same Fourier modes start
+three runs through the same ``step`` function:
+
+* ``fine``   64³, no model — the resolved reference (k_max η ≈ 1 at t = 0);
+* ``les``    32³, dynamic Germano–Lilly;
+* ``nomodel`` 32³, no model.
+
+Recorded (experiments/results/gas_decaying_turbulence.json): kinetic energy
+histories, their RMS relative deviation from the fine run, and the dynamic
+coefficient C_s = sqrt(⟨C²⟩) (volume mean of the local C²) and the global
+least-squares C_s = sqrt(ΣLM/ΣMM) over the LES run. Reference for the
+expected range C_s ≈ 0.1–0.25: Germano et al. 1991, Lilly 1992, Pope,
+*Turbulent Flows* (2000) §13.4.
+
+Usage: python experiments/gas_decaying_turbulence.py [--fine 64] [--coarse 32] [--t-end 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxdpi  # noqa: F401
+from jaxdpi import cfd
+from jaxdpi.cfd import _les
+from jaxdpi.cfd import _pressure
+from jaxdpi.cfd import _staggered as st
+
+L = 2 * np.pi
+RESULTS = os.path.join(os.path.dirname(__file__), "results")
+
+
+def random_modes(n_max, k0=3.0, seed=0):
+    """Fourier coefficients (3, n, n, n) of a solenoidal field, u_rms = 1 on the n_max grid."""
+    rng = np.random.default_rng(seed)
+    k = np.fft.fftfreq(n_max, 1.0 / n_max)
+    kx, ky, kz = np.meshgrid(k, k, k, indexing="ij")
+    kk = np.sqrt(kx**2 + ky**2 + kz**2)
+    amp = np.where(kk > 0, kk**2 * np.exp(-((kk / k0) ** 2)) / np.maximum(kk, 1e-30), 0.0)
+    coeff = (rng.normal(size=(3,) + kk.shape) + 1j * rng.normal(size=(3,) + kk.shape)) * amp
+    kvec = np.stack([kx, ky, kz])
+    coeff -= kvec * np.sum(kvec * coeff, axis=0) / np.maximum(kk**2, 1e-30)  # solenoidal
+    u = np.real(np.fft.ifftn(coeff, axes=(1, 2, 3)))
+    return coeff / np.sqrt(np.mean(u**2) * 3 / 3)
+
+
+def sample_faces(coeff, n):
+    """Evaluate the modes with |k| < n/2 on the faces of an n³ staggered grid."""
+    n_max = coeff.shape[1]
+    k = np.fft.fftfreq(n_max, 1.0 / n_max)
+    keep = np.abs(k) < n / 2
+    sub = coeff[:, keep][:, :, keep][:, :, :, keep]
+    ks = k[keep]
+    h = L / n
+    faces = []
+    for d in range(3):
+        x = [(np.arange(n) + (0.0 if a == d else 0.5)) * h for a in range(3)]
+        # separable inverse transform at arbitrary (staggered) points
+        ex = [np.exp(1j * np.outer(xa, ks)) for xa in x]
+        val = np.einsum("abc,ia,jb,kc->ijk", sub[d], ex[0], ex[1], ex[2], optimize=True)
+        faces.append(np.real(val) * (n / n_max) ** 0 / n_max**3)
+    return faces
+
+
+def kinetic_energy(u):
+    return 0.5 * sum(float(jnp.mean(c**2)) for c in u)
+
+
+def simulate(n, model, coeff, nu, t_end, n_out=20, advection="central"):
+    h = L / n
+    faces = sample_faces(coeff, n)
+    dt_cfl = 0.25 * h / max(np.abs(f).max() for f in faces)
+    dt_diff = 0.05 * h * h / nu  # AB2 halves the explicit diffusion limit
+    n_steps = int(np.ceil(t_end / min(dt_cfl, dt_diff) / n_out)) * n_out
+    dt = t_end / n_steps
+    params = cfd.periodic_box((n,) * 3, h, nu=nu, dt=dt, model=model, advection=advection,
+                              time_scheme="ab2")
+    cfg = params.config
+    ones = jnp.ones(cfg.shape)
+    u0, _ = _pressure.project(cfg, tuple(jnp.asarray(f) for f in faces), ones, ones, dt)
+    state = cfd.init_state(params, u0)
+    times, energy, cs_mean, cs_global = [0.0], [kinetic_energy(state.u)], [], []
+    t0 = time.perf_counter()
+    for _ in range(n_out):
+        state = cfd.advance_jit(params, state, n_steps // n_out)
+        times.append(float(state.t))
+        energy.append(kinetic_energy(state.u))
+        if model == "dynamic":
+            c2, _ = _les.lilly_coefficient(cfg, state.u)
+            cs_mean.append(float(np.sqrt(max(float(jnp.mean(c2)), 0.0))))
+            cs_global.append(_global_cs(cfg, state.u))
+    wall = time.perf_counter() - t0
+    return {"n": n, "model": model, "dt": dt, "steps": n_steps, "wall_s": wall,
+            "t": times, "ke": energy, "cs_mean": cs_mean, "cs_global": cs_global}
+
+
+def _global_cs(cfg, u):
+    """C_s from volume sums of L_ij M_ij and M_ij M_ij (Lilly with global averaging)."""
+    f = lambda q: _les.filter_2delta(cfg, q)  # noqa: E731
+    uc = st.cell_velocity(cfg, u)
+    sd = st.center_strain(cfg, u)
+    s = {k: sd[k] for k in _les._PAIRS}
+    sn = st.strain_norm(s)
+    sh = {k: f(v) for k, v in s.items()}
+    shn = st.strain_norm(sh)
+    uh = [f(c) for c in uc]
+    lm = mm = 0.0
+    ll = {k: f(uc[k[0]] * uc[k[1]]) - uh[k[0]] * uh[k[1]] for k in _les._PAIRS}
+    tr = (ll[(0, 0)] + ll[(1, 1)] + ll[(2, 2)]) / 3
+    for (i, j), w in zip(_les._PAIRS, _les._WEIGHTS):
+        lij = ll[(i, j)] - (tr if i == j else 0.0)
+        mij = 2 * cfg.spacing**2 * (f(sn * s[(i, j)]) - 4 * shn * sh[(i, j)])
+        lm = lm + w * float(jnp.sum(lij * mij))
+        mm = mm + w * float(jnp.sum(mij * mij))
+    return float(np.sqrt(max(lm, 0.0) / mm))
+
+
+def rms_deviation(run, ref):
+    e = np.interp(ref["t"], run["t"], run["ke"])
+    return float(np.sqrt(np.mean((e / np.asarray(ref["ke"]) - 1) ** 2)))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fine", type=int, default=64)
+    ap.add_argument("--coarse", type=int, default=32)
+    ap.add_argument("--nu", type=float, default=0.01)
+    ap.add_argument("--t-end", type=float, default=2.0)
+    ap.add_argument("--out", default=os.path.join(RESULTS, "gas_decaying_turbulence.json"))
+    args = ap.parse_args(argv)
+    coeff = random_modes(args.fine)
+    runs = {}
+    for name, n, model in (("les", args.coarse, "dynamic"), ("nomodel", args.coarse, "none"),
+                           ("fine", args.fine, "none")):
+        runs[name] = simulate(n, model, coeff, args.nu, args.t_end)
+        print(f"{name}: {n}^3 {model}, {runs[name]['steps']} steps, {runs[name]['wall_s']:.1f} s, "
+              f"KE {runs[name]['ke'][0]:.4f} -> {runs[name]['ke'][-1]:.4f}")
+    summary = {
+        "les_rms_dev_from_fine": rms_deviation(runs["les"], runs["fine"]),
+        "nomodel_rms_dev_from_fine": rms_deviation(runs["nomodel"], runs["fine"]),
+        "cs_mean_second_half": float(np.mean(runs["les"]["cs_mean"][len(runs["les"]["cs_mean"]) // 2:])),
+        "cs_global_second_half": float(np.mean(runs["les"]["cs_global"][len(runs["les"]["cs_global"]) // 2:])),
+        "nu": args.nu, "t_end": args.t_end,
+    }
+    print(json.dumps(summary, indent=2))
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    tmp = args.out + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump({"summary": summary, "runs": runs}, f, indent=1)
+    os.replace(tmp, args.out)
+    return summary
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,68 @@
+"""The screen-haler at 70 L/min: mid-plane speed (paper Fig. 5 style), Δp, s/step.
+
+Runs ``jaxdpi gas`` on the plateau of the inhalation (clock started at
+t_ramp, gas at rest, so the flow starts impulsively at the peak flow) for a
+few flow-through times, then records in experiments/results/:
+``gas_screen_haler_<h>mm/summary.json`` (Δp inlet–outlet, inlet and outlet
+gas fluxes, s/step, grid), the HDF5/XDMF snapshots and
+``midplane_speed.png``. Also prints the near-wall resolution (first gas
+face distance in wall units) estimated from the friction velocity of the
+Blasius correlation for the pipe Reynolds number.
+
+Usage: python experiments/gas_screen_haler.py [--spacing 5e-4] [--time 5e-3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import numpy as np
+
+from jaxdpi.cfd import cli as gas_cli
+
+RESULTS = os.path.join(os.path.dirname(__file__), "results")
+
+
+def wall_units(spacing, mean_speed=30.3, diameter=7e-3, nu=1.5e-5):
+    """y+ of a cell (h ν⁻¹ u_τ) for Blasius' friction factor f = 0.316 Re^-¼."""
+    re = mean_speed * diameter / nu
+    f = 0.316 * re**-0.25
+    u_tau = mean_speed * np.sqrt(f / 8)
+    return {"re": re, "u_tau": u_tau, "h_plus": spacing * u_tau / nu,
+            "tau_wall_blasius_pa": 1.2 * u_tau**2}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spacing", type=float, default=0.5e-3)
+    ap.add_argument("--time", type=float, default=5e-3)
+    ap.add_argument("--model", default="dynamic")
+    ap.add_argument("--snapshots", type=int, default=5)
+    args = ap.parse_args(argv)
+    out = os.path.join(RESULTS, f"gas_screen_haler_{args.spacing * 1e3:.2g}mm")
+    import argparse as _ap
+
+    parser = _ap.ArgumentParser()
+    gas_cli.add_parser(parser.add_subparsers(dest="command"))
+    gas_args = parser.parse_args([
+        "gas", "--spacing", str(args.spacing), "--time", str(args.time), "--start-time", "0.2",
+        "--flow-lpm", "70", "--model", args.model, "--snapshots", str(args.snapshots),
+        "--out", out,
+    ])
+    rc = gas_args.func(gas_args)
+    with open(os.path.join(out, "summary.json")) as f:
+        summary = json.load(f)
+    summary["wall_resolution"] = wall_units(args.spacing)
+    summary["flux_out_over_in"] = summary["q_out"] / summary["q_in"]
+    tmp = os.path.join(out, ".summary.json.tmp")
+    with open(tmp, "w") as f:
+        json.dump(summary, f, indent=2)
+    os.replace(tmp, os.path.join(out, "summary.json"))
+    print(json.dumps(summary["wall_resolution"], indent=2))
+    return rc
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
