@@ -5,8 +5,12 @@ E(k) ∝ k⁴ exp(−2 (k/k0)²) (k0 = 3, u_rms = 1). The same Fourier modes sta
 three runs through the same ``step`` function:
 
 * ``fine``   64³, no model — the resolved reference (k_max η ≈ 1 at t = 0);
-* ``les``    32³, dynamic Germano–Lilly;
-* ``nomodel`` 32³, no model.
+* ``les``    16³ (``--coarse``), dynamic Germano–Lilly;
+* ``nomodel`` the same coarse grid, no model.
+
+Both coarse runs use central advection with Adams–Bashforth 2 (the van Leer
+limiter alone dissipates as much as the model on coarse grids). Recorded
+runs: 16³ and 32³ (results/gas_decaying_turbulence_{16,32}.json).
 
 Recorded (experiments/results/gas_decaying_turbulence.json): kinetic energy
 histories, their RMS relative deviation from the fine run, and the dynamic
@@ -75,7 +79,20 @@ def kinetic_energy(u):
     return 0.5 * sum(float(jnp.mean(c**2)) for c in u)
 
 
-def simulate(n, model, coeff, nu, t_end, n_out=20, advection="central"):
+def lowpass_energy(u, n_coarse):
+    """Kinetic energy of the modes a n_coarse³ grid can hold (|k_i| < n_coarse/2)."""
+    total = 0.0
+    for c in u:
+        c = np.asarray(c)
+        n = c.shape[0]
+        k = np.abs(np.fft.fftfreq(n, 1.0 / n))
+        keep = k < n_coarse / 2
+        spec = np.abs(np.fft.fftn(c)) ** 2 / n**6
+        total += spec[keep][:, keep][:, :, keep].sum()
+    return 0.5 * float(total)
+
+
+def simulate(n, model, coeff, nu, t_end, n_out=20, advection="central", n_coarse=None):
     h = L / n
     faces = sample_faces(coeff, n)
     dt_cfl = 0.25 * h / max(np.abs(f).max() for f in faces)
@@ -89,18 +106,22 @@ def simulate(n, model, coeff, nu, t_end, n_out=20, advection="central"):
     u0, _ = _pressure.project(cfg, tuple(jnp.asarray(f) for f in faces), ones, ones, dt)
     state = cfd.init_state(params, u0)
     times, energy, cs_mean, cs_global = [0.0], [kinetic_energy(state.u)], [], []
+    lowpass = [lowpass_energy(state.u, n_coarse)] if n_coarse else []
     t0 = time.perf_counter()
     for _ in range(n_out):
         state = cfd.advance_jit(params, state, n_steps // n_out)
         times.append(float(state.t))
         energy.append(kinetic_energy(state.u))
+        if n_coarse:
+            lowpass.append(lowpass_energy(state.u, n_coarse))
         if model == "dynamic":
             c2, _ = _les.lilly_coefficient(cfg, state.u)
             cs_mean.append(float(np.sqrt(max(float(jnp.mean(c2)), 0.0))))
             cs_global.append(_global_cs(cfg, state.u))
     wall = time.perf_counter() - t0
     return {"n": n, "model": model, "dt": dt, "steps": n_steps, "wall_s": wall,
-            "t": times, "ke": energy, "cs_mean": cs_mean, "cs_global": cs_global}
+            "t": times, "ke": energy, "ke_lowpass": lowpass, "cs_mean": cs_mean,
+            "cs_global": cs_global}
 
 
 def _global_cs(cfg, u):
@@ -124,15 +145,15 @@ def _global_cs(cfg, u):
     return float(np.sqrt(max(lm, 0.0) / mm))
 
 
-def rms_deviation(run, ref):
+def rms_deviation(run, ref, key="ke"):
     e = np.interp(ref["t"], run["t"], run["ke"])
-    return float(np.sqrt(np.mean((e / np.asarray(ref["ke"]) - 1) ** 2)))
+    return float(np.sqrt(np.mean((e / np.asarray(ref[key]) - 1) ** 2)))
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fine", type=int, default=64)
-    ap.add_argument("--coarse", type=int, default=32)
+    ap.add_argument("--coarse", type=int, default=16)
     ap.add_argument("--nu", type=float, default=0.01)
     ap.add_argument("--t-end", type=float, default=2.0)
     ap.add_argument("--out", default=os.path.join(RESULTS, "gas_decaying_turbulence.json"))
@@ -141,12 +162,17 @@ def main(argv=None):
     runs = {}
     for name, n, model in (("les", args.coarse, "dynamic"), ("nomodel", args.coarse, "none"),
                            ("fine", args.fine, "none")):
-        runs[name] = simulate(n, model, coeff, args.nu, args.t_end)
+        runs[name] = simulate(n, model, coeff, args.nu, args.t_end,
+                              n_coarse=args.coarse if name == "fine" else None)
         print(f"{name}: {n}^3 {model}, {runs[name]['steps']} steps, {runs[name]['wall_s']:.1f} s, "
               f"KE {runs[name]['ke'][0]:.4f} -> {runs[name]['ke'][-1]:.4f}")
     summary = {
         "les_rms_dev_from_fine": rms_deviation(runs["les"], runs["fine"]),
         "nomodel_rms_dev_from_fine": rms_deviation(runs["nomodel"], runs["fine"]),
+        # against the part of the fine field the coarse grid can represent
+        "les_rms_dev_from_fine_lowpass": rms_deviation(runs["les"], runs["fine"], "ke_lowpass"),
+        "nomodel_rms_dev_from_fine_lowpass": rms_deviation(runs["nomodel"], runs["fine"],
+                                                           "ke_lowpass"),
         "cs_mean_second_half": float(np.mean(runs["les"]["cs_mean"][len(runs["les"]["cs_mean"]) // 2:])),
         "cs_global_second_half": float(np.mean(runs["les"]["cs_global"][len(runs["les"]["cs_global"]) // 2:])),
         "nu": args.nu, "t_end": args.t_end,

@@ -34,6 +34,44 @@ def wall_units(spacing, mean_speed=30.3, diameter=7e-3, nu=1.5e-5):
             "tau_wall_blasius_pa": 1.2 * u_tau**2}
 
 
+def wall_shear(out, spacing, nu=1.5e-5, rho=1.2):
+    """Wall shear in the straight tube from the last snapshot [Pa].
+
+    ``momentum_balance``: −(dp/dx) D/4 between x = 10 and 30 mm (what the
+    penalised wall must exert on developed flow); ``resolved_viscous``: mean of
+    μ |u_t| / d over gas cells within 1.5 cells of the wall, d from the signed
+    distance — the shear the grid resolves with no wall model.
+    """
+    import glob
+
+    from jaxdpi.cfd import ScreenHaler
+    from jaxdpi.io import hdf5_fields
+
+    snap = hdf5_fields.read_snapshot(sorted(glob.glob(os.path.join(out, "gas_*.h5")))[-1])
+    a = snap["attrs"]
+    nx, ny, nz = (int(v) for v in a["shape"])
+    x0, y0, z0 = a["origin"]
+    xs = x0 + (np.arange(nx) + 0.5) * spacing
+    ys = y0 + (np.arange(ny) + 0.5) * spacing
+    zs = z0 + (np.arange(nz) + 0.5) * spacing
+    x, y, z = np.meshgrid(xs, ys, zs, indexing="ij")
+    geom = ScreenHaler()
+    phi = geom.sdf(x, y, z)
+    gas = phi < 0
+    p = snap["pressure"]
+
+    def section_p(xc):
+        i = int(np.argmin(np.abs(xs - xc)))
+        return p[i][gas[i]].mean()
+
+    dpdx = (section_p(30e-3) - section_p(10e-3)) / 20e-3
+    band = gas & (phi > -1.5 * spacing) & (x > 10e-3) & (x < 30e-3)
+    speed = np.linalg.norm(snap["velocity"], axis=-1)
+    visc = rho * nu * speed[band] / (-phi[band])
+    return {"momentum_balance": float(dpdx * geom.diameter / 4),
+            "resolved_viscous": float(visc.mean())}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spacing", type=float, default=0.5e-3)
@@ -55,6 +93,7 @@ def main(argv=None):
     with open(os.path.join(out, "summary.json")) as f:
         summary = json.load(f)
     summary["wall_resolution"] = wall_units(args.spacing)
+    summary["wall_shear"] = wall_shear(out, args.spacing)
     summary["flux_out_over_in"] = summary["q_out"] / summary["q_in"]
     tmp = os.path.join(out, ".summary.json.tmp")
     with open(tmp, "w") as f:

@@ -1,0 +1,44 @@
+"""Slow validation cases (``pytest -m slow``); the experiments record the numbers.
+
+* Decaying isotropic turbulence (experiments/gas_decaying_turbulence.py):
+  the dynamic Germano–Lilly coefficient settles at C_s ≈ 0.1–0.25 (Germano et
+  al., Phys. Fluids A 3 (1991) 1760; Lilly, Phys. Fluids A 4 (1992) 633;
+  Pope, *Turbulent Flows*, §13.4), and the coarse LES follows the kinetic
+  energy of the fine run (restricted to the modes the coarse grid holds)
+  better than the same coarse grid without a model.
+* Hagen–Poiseuille refinement (experiments/gas_poiseuille.py): errors fall
+  below 2 % at 24 cells across.
+"""
+
+import importlib.util
+import pathlib
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.slow
+def test_decaying_turbulence_dynamic_coefficient_and_energy(tmp_path):
+    summary = _load("gas_decaying_turbulence").main(["--out", str(tmp_path / "dt.json")])
+    assert 0.1 <= summary["cs_mean_second_half"] <= 0.25
+    assert 0.1 <= summary["cs_global_second_half"] <= 0.25
+    assert summary["les_rms_dev_from_fine_lowpass"] < summary["nomodel_rms_dev_from_fine_lowpass"]
+
+
+@pytest.mark.slow
+def test_poiseuille_refinement_reaches_two_percent():
+    import sys
+
+    sys.path.insert(0, str(ROOT / "tests" / "cfd"))
+    from test_cfd_poiseuille import _developed_pipe
+
+    err_uc, err_dp = _developed_pipe(24)
+    assert abs(err_uc) < 0.02 and abs(err_dp) < 0.02
