@@ -8,18 +8,18 @@ three runs through the same ``step`` function:
 * ``les``    16³ (``--coarse``), dynamic Germano–Lilly;
 * ``nomodel`` the same coarse grid, no model.
 
-Both coarse runs use central advection with Adams–Bashforth 2 (the van Leer
-limiter alone dissipates as much as the model on coarse grids). Recorded
+All runs use central advection with Adams–Bashforth 2 (the van Leer limiter
+alone dissipates as much as the model on coarse grids). Recorded
 runs: 16³ and 32³ (results/gas_decaying_turbulence_{16,32}.json).
 
-Recorded (experiments/results/gas_decaying_turbulence.json): kinetic energy
+Recorded (``--out``, default experiments/results/gas_decaying_turbulence.json): kinetic energy
 histories, their RMS relative deviation from the fine run, and the dynamic
 coefficient C_s = sqrt(⟨C²⟩) (volume mean of the local C²) and the global
 least-squares C_s = sqrt(ΣLM/ΣMM) over the LES run. Reference for the
 expected range C_s ≈ 0.1–0.25: Germano et al. 1991, Lilly 1992, Pope,
 *Turbulent Flows* (2000) §13.4.
 
-Usage: python experiments/gas_decaying_turbulence.py [--fine 64] [--coarse 32] [--t-end 2]
+Usage: python experiments/gas_decaying_turbulence.py [--fine 64] [--coarse 16] [--t-end 2]
 """
 
 from __future__ import annotations

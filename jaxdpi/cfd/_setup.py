@@ -120,11 +120,23 @@ def screen_haler(
 ):
     """Parameters for the screen-haler (PHYSICS.md §6).
 
-    Give the inhalation either as ``peak_flow_lpm`` [L/min] reached at
-    ``t_ramp`` [s] (paper: 70 and 40) or as ``ramp_rate`` [m/s²] (paper: 150
-    and 75) with the plateau at the 70 L/min speed... unless both are given,
-    in which case the ramp rate is used up to the given peak flow.
-    ``dt=None`` picks 0.9 × the safe step. Returns :class:`GasParams`.
+    Args:
+      spacing: cell edge h [m] (paper: 0.2e-3); at least 8 cells across the tube.
+      peak_flow_lpm: plateau flow [L/min] (paper: 70, 40), reached at
+        ``t_ramp`` [s] unless ``ramp_rate`` is given. Default 70.
+      ramp_rate: inlet acceleration [m/s²] (paper: 150, 75); the plateau is
+        then ``peak_flow_lpm`` (default 70 L/min).
+      dt: time step [s]; ``None`` picks 0.9 × :func:`safe_time_step`.
+      model: ``"dynamic"``, ``"smagorinsky"`` or ``"none"``.
+      geometry: a :class:`ScreenHaler` (default: the paper's).
+      rho, nu: gas density [kg/m³] and kinematic viscosity [m²/s] (air).
+      cs: Smagorinsky constant; variable_eps: ε-weighted pressure solve.
+    Returns:
+      :class:`GasParams`; the inlet speed is the plateau flow divided by the
+      open area of the discrete inlet disk, so the inlet flux is exact.
+    Raises:
+      ValueError naming the parameter and the allowed/safe value (flow rate
+      ≤ 0, fewer than 8 cells across, blocked flow path, CFL/diffusion).
     """
     geom = geometry or geo.ScreenHaler()
     check_positive("spacing", spacing)
