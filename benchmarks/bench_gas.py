@@ -66,7 +66,7 @@ def _bare(shape, spacing, steps, repeats):
     keys = jax.random.split(jax.random.PRNGKey(0), 3)
     v = tuple(
         jc.grids.GridVariable(jc.grids.GridArray(jax.random.normal(k, shape), off, grid), bc)
-        for k, off in zip(keys, grid.cell_faces)
+        for k, off in zip(keys, grid.cell_faces, strict=True)
     )
     step = jc.equations.semi_implicit_navier_stokes(
         density=1.2, viscosity=1.8e-5, dt=1e-6, grid=grid
@@ -80,25 +80,36 @@ def main(argv=None):
     ap.add_argument("--spacing", type=float, default=0.2e-3)
     ap.add_argument("--steps", type=int, default=8, help="steps per timed call")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--skip-variants", action="store_true",
-                    help="time only the default LES step and the bare step")
+    ap.add_argument(
+        "--skip-variants",
+        action="store_true",
+        help="time only the default LES step and the bare step",
+    )
     args = ap.parse_args(argv)
 
     params = cfd.screen_haler(args.spacing, peak_flow_lpm=70.0)
     cfg = params.config
     cells = int(np.prod(cfg.shape))
-    print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), "
-          f"{platform.processor() or platform.machine()}, jax {jax.__version__}")
-    print(f"screen-haler grid {cfg.shape} = {cells} cells at h = {args.spacing * 1e3:.3g} mm, "
-          f"dt = {float(params.dt):.3g} s, {args.steps} steps x {args.repeats} repeats")
+    print(
+        f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), "
+        f"{platform.processor() or platform.machine()}, jax {jax.__version__}"
+    )
+    print(
+        f"screen-haler grid {cfg.shape} = {cells} cells at h = {args.spacing * 1e3:.3g} mm, "
+        f"dt = {float(params.dt):.3g} s, {args.steps} steps x {args.repeats} repeats"
+    )
     results = {}
     runs = [("les", params)]
     if not args.skip_variants:
         runs += [
-            ("les_dyn1", dataclasses.replace(params, config=dataclasses.replace(
-                cfg, dynamic_every=1))),
-            ("smag", dataclasses.replace(params, config=dataclasses.replace(
-                cfg, model="smagorinsky"))),
+            (
+                "les_dyn1",
+                dataclasses.replace(params, config=dataclasses.replace(cfg, dynamic_every=1)),
+            ),
+            (
+                "smag",
+                dataclasses.replace(params, config=dataclasses.replace(cfg, model="smagorinsky")),
+            ),
         ]
     for name, p in runs:
         s = _ours(p, args.steps, args.repeats)

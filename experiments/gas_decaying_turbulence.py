@@ -29,14 +29,12 @@ import json
 import os
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 import jaxdpi  # noqa: F401
 from jaxdpi import cfd
-from jaxdpi.cfd import _les
-from jaxdpi.cfd import _pressure
+from jaxdpi.cfd import _les, _pressure
 from jaxdpi.cfd import _staggered as st
 
 L = 2 * np.pi
@@ -99,8 +97,9 @@ def simulate(n, model, coeff, nu, t_end, n_out=20, advection="central", n_coarse
     dt_diff = 0.05 * h * h / nu  # AB2 halves the explicit diffusion limit
     n_steps = int(np.ceil(t_end / min(dt_cfl, dt_diff) / n_out)) * n_out
     dt = t_end / n_steps
-    params = cfd.periodic_box((n,) * 3, h, nu=nu, dt=dt, model=model, advection=advection,
-                              time_scheme="ab2")
+    params = cfd.periodic_box(
+        (n,) * 3, h, nu=nu, dt=dt, model=model, advection=advection, time_scheme="ab2"
+    )
     cfg = params.config
     ones = jnp.ones(cfg.shape)
     u0, _ = _pressure.project(cfg, tuple(jnp.asarray(f) for f in faces), ones, ones, dt)
@@ -119,9 +118,18 @@ def simulate(n, model, coeff, nu, t_end, n_out=20, advection="central", n_coarse
             cs_mean.append(float(np.sqrt(max(float(jnp.mean(c2)), 0.0))))
             cs_global.append(_global_cs(cfg, state.u))
     wall = time.perf_counter() - t0
-    return {"n": n, "model": model, "dt": dt, "steps": n_steps, "wall_s": wall,
-            "t": times, "ke": energy, "ke_lowpass": lowpass, "cs_mean": cs_mean,
-            "cs_global": cs_global}
+    return {
+        "n": n,
+        "model": model,
+        "dt": dt,
+        "steps": n_steps,
+        "wall_s": wall,
+        "t": times,
+        "ke": energy,
+        "ke_lowpass": lowpass,
+        "cs_mean": cs_mean,
+        "cs_global": cs_global,
+    }
 
 
 def _global_cs(cfg, u):
@@ -137,7 +145,7 @@ def _global_cs(cfg, u):
     lm = mm = 0.0
     ll = {k: f(uc[k[0]] * uc[k[1]]) - uh[k[0]] * uh[k[1]] for k in _les._PAIRS}
     tr = (ll[(0, 0)] + ll[(1, 1)] + ll[(2, 2)]) / 3
-    for (i, j), w in zip(_les._PAIRS, _les._WEIGHTS):
+    for (i, j), w in zip(_les._PAIRS, _les._WEIGHTS, strict=True):
         lij = ll[(i, j)] - (tr if i == j else 0.0)
         mij = 2 * cfg.spacing**2 * (f(sn * s[(i, j)]) - 4 * shn * sh[(i, j)])
         lm = lm + w * float(jnp.sum(lij * mij))
@@ -160,22 +168,34 @@ def main(argv=None):
     args = ap.parse_args(argv)
     coeff = random_modes(args.fine)
     runs = {}
-    for name, n, model in (("les", args.coarse, "dynamic"), ("nomodel", args.coarse, "none"),
-                           ("fine", args.fine, "none")):
-        runs[name] = simulate(n, model, coeff, args.nu, args.t_end,
-                              n_coarse=args.coarse if name == "fine" else None)
-        print(f"{name}: {n}^3 {model}, {runs[name]['steps']} steps, {runs[name]['wall_s']:.1f} s, "
-              f"KE {runs[name]['ke'][0]:.4f} -> {runs[name]['ke'][-1]:.4f}")
+    for name, n, model in (
+        ("les", args.coarse, "dynamic"),
+        ("nomodel", args.coarse, "none"),
+        ("fine", args.fine, "none"),
+    ):
+        runs[name] = simulate(
+            n, model, coeff, args.nu, args.t_end, n_coarse=args.coarse if name == "fine" else None
+        )
+        print(
+            f"{name}: {n}^3 {model}, {runs[name]['steps']} steps, {runs[name]['wall_s']:.1f} s, "
+            f"KE {runs[name]['ke'][0]:.4f} -> {runs[name]['ke'][-1]:.4f}"
+        )
     summary = {
         "les_rms_dev_from_fine": rms_deviation(runs["les"], runs["fine"]),
         "nomodel_rms_dev_from_fine": rms_deviation(runs["nomodel"], runs["fine"]),
         # against the part of the fine field the coarse grid can represent
         "les_rms_dev_from_fine_lowpass": rms_deviation(runs["les"], runs["fine"], "ke_lowpass"),
-        "nomodel_rms_dev_from_fine_lowpass": rms_deviation(runs["nomodel"], runs["fine"],
-                                                           "ke_lowpass"),
-        "cs_mean_second_half": float(np.mean(runs["les"]["cs_mean"][len(runs["les"]["cs_mean"]) // 2:])),
-        "cs_global_second_half": float(np.mean(runs["les"]["cs_global"][len(runs["les"]["cs_global"]) // 2:])),
-        "nu": args.nu, "t_end": args.t_end,
+        "nomodel_rms_dev_from_fine_lowpass": rms_deviation(
+            runs["nomodel"], runs["fine"], "ke_lowpass"
+        ),
+        "cs_mean_second_half": float(
+            np.mean(runs["les"]["cs_mean"][len(runs["les"]["cs_mean"]) // 2 :])
+        ),
+        "cs_global_second_half": float(
+            np.mean(runs["les"]["cs_global"][len(runs["les"]["cs_global"]) // 2 :])
+        ),
+        "nu": args.nu,
+        "t_end": args.t_end,
     }
     print(json.dumps(summary, indent=2))
     os.makedirs(os.path.dirname(args.out), exist_ok=True)

@@ -29,8 +29,10 @@ def main(argv=None):
     for n in args.cells:
         err_uc, err_dp = _developed_pipe(n)
         rows.append({"cells_across": n, "centreline_error": err_uc, "pressure_drop_error": err_dp})
-        print(f"{n:3d} cells across: centreline {100 * err_uc:+.2f} %, "
-              f"pressure drop {100 * err_dp:+.2f} %")
+        print(
+            f"{n:3d} cells across: centreline {100 * err_uc:+.2f} %, "
+            f"pressure drop {100 * err_dp:+.2f} %"
+        )
     os.makedirs(RESULTS, exist_ok=True)
     path = os.path.join(RESULTS, "gas_poiseuille.json")
     with open(path + ".tmp", "w") as f:

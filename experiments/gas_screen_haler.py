@@ -30,8 +30,12 @@ def wall_units(spacing, mean_speed=30.3, diameter=7e-3, nu=1.5e-5):
     re = mean_speed * diameter / nu
     f = 0.316 * re**-0.25
     u_tau = mean_speed * np.sqrt(f / 8)
-    return {"re": re, "u_tau": u_tau, "h_plus": spacing * u_tau / nu,
-            "tau_wall_blasius_pa": 1.2 * u_tau**2}
+    return {
+        "re": re,
+        "u_tau": u_tau,
+        "h_plus": spacing * u_tau / nu,
+        "tau_wall_blasius_pa": 1.2 * u_tau**2,
+    }
 
 
 def wall_shear(out, spacing, nu=1.5e-5, rho=1.2):
@@ -68,8 +72,10 @@ def wall_shear(out, spacing, nu=1.5e-5, rho=1.2):
     band = gas & (phi > -1.5 * spacing) & (x > 10e-3) & (x < 30e-3)
     speed = np.linalg.norm(snap["velocity"], axis=-1)
     visc = rho * nu * speed[band] / (-phi[band])
-    return {"momentum_balance": float(dpdx * geom.diameter / 4),
-            "resolved_viscous": float(visc.mean())}
+    return {
+        "momentum_balance": float(dpdx * geom.diameter / 4),
+        "resolved_viscous": float(visc.mean()),
+    }
 
 
 def main(argv=None):
@@ -84,11 +90,25 @@ def main(argv=None):
 
     parser = _ap.ArgumentParser()
     gas_cli.add_parser(parser.add_subparsers(dest="command"))
-    gas_args = parser.parse_args([
-        "gas", "--spacing", str(args.spacing), "--time", str(args.time), "--start-time", "0.2",
-        "--flow-lpm", "70", "--model", args.model, "--snapshots", str(args.snapshots),
-        "--out", out,
-    ])
+    gas_args = parser.parse_args(
+        [
+            "gas",
+            "--spacing",
+            str(args.spacing),
+            "--time",
+            str(args.time),
+            "--start-time",
+            "0.2",
+            "--flow-lpm",
+            "70",
+            "--model",
+            args.model,
+            "--snapshots",
+            str(args.snapshots),
+            "--out",
+            out,
+        ]
+    )
     rc = gas_args.func(gas_args)
     with open(os.path.join(out, "summary.json")) as f:
         summary = json.load(f)

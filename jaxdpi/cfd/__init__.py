@@ -25,8 +25,8 @@ from jaxdpi.cfd._step import (
     GasState,
     advance,
     advance_jit,
-    inlet_speed,
     init_state,
+    inlet_speed,
     no_forcing,
     step,
 )

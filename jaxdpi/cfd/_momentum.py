@@ -47,7 +47,7 @@ def advection(config: GasConfig, u, eps, dt):
     """−∇·(ε u u_d) for each component, tuple of face arrays [m/s²]."""
     h = config.spacing
     eps_f = st.faces_of_scalar(config, eps)
-    mass = tuple(e * v for e, v in zip(eps_f, u))
+    mass = tuple(e * v for e, v in zip(eps_f, u, strict=True))
     out = []
     for d in range(3):
         total = 0.0

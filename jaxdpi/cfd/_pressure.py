@@ -58,7 +58,7 @@ def laplacian_pinv(config: GasConfig):
 def weighted_laplacian(config: GasConfig, eps_faces, phi):
     """∇·(ε ∇φ) at cell centres [φ/m²]; ``eps_faces`` is ε on the 3 face sets."""
     grad = st.gradient(config, phi, st.pressure_sides)
-    return st.divergence(config, tuple(e * g for e, g in zip(eps_faces, grad)))
+    return st.divergence(config, tuple(e * g for e, g in zip(eps_faces, grad, strict=True)))
 
 
 def _remove_mean(config: GasConfig, rhs):
@@ -123,8 +123,8 @@ def project(config: GasConfig, u_star, eps_old, eps_new, dt):
       ``(u, phi)``: corrected face velocities [m/s] and φ = p Δt/ρ [m²/s].
     """
     eps_faces = st.faces_of_scalar(config, eps_new)
-    mass = tuple(e * v for e, v in zip(eps_faces, u_star))
+    mass = tuple(e * v for e, v in zip(eps_faces, u_star, strict=True))
     rhs = st.divergence(config, mass) + (eps_new - eps_old) / dt
     phi = solve_phi(config, eps_faces, rhs)
     grad = st.gradient(config, phi, st.pressure_sides)
-    return tuple(v - g for v, g in zip(u_star, grad)), phi
+    return tuple(v - g for v, g in zip(u_star, grad, strict=True)), phi

@@ -17,8 +17,9 @@ from jaxdpi.cfd._setup import CFL_MAX
 from jaxdpi.cfd._step import GasParams, GasState, advance_jit
 
 
-def run(params: GasParams, state: GasState, duration: float, n_chunks: int,
-        on_chunk=None, log=print):
+def run(
+    params: GasParams, state: GasState, duration: float, n_chunks: int, on_chunk=None, log=print
+):
     """Advance ``state`` by ``duration`` [s] in ``n_chunks`` equal jitted chunks.
 
     Returns ``(state, seconds_per_step)`` where the timing excludes the first

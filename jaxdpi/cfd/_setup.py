@@ -151,8 +151,13 @@ def screen_haler(
     shape, origin = geom.box(spacing)
     bc = (("outlet", "wall"), ("wall", "wall"), ("wall", "wall"))
     config = GasConfig(
-        shape=shape, spacing=spacing, origin=tuple(float(o) for o in origin), bc=bc,
-        inlet=(2, 1), model=model, variable_eps=variable_eps,
+        shape=shape,
+        spacing=spacing,
+        origin=tuple(float(o) for o in origin),
+        bc=bc,
+        inlet=(2, 1),
+        model=model,
+        variable_eps=variable_eps,
     )
     chi, chi_c = geo.indicators(config, geom.sdf)
     profile = geo.inlet_profile(config, geom.sdf)
@@ -167,12 +172,14 @@ def screen_haler(
     check_time_step(dt, spacing, peak, nu)
     # η ≪ Δt: solid faces keep 1e-6 of their velocity per step.
     eta = 1e-6 * dt
-    return _params(config, chi, chi_c, profile, rho=rho, nu=nu, dt=dt, eta=eta,
-                   rate=rate, peak=peak, cs=cs)
+    return _params(
+        config, chi, chi_c, profile, rho=rho, nu=nu, dt=dt, eta=eta, rate=rate, peak=peak, cs=cs
+    )
 
 
-def periodic_pipe(diameter, cells_across, length_cells=4, *, nu, rho=1.0, dt, model="none",
-                  margin_cells=2):
+def periodic_pipe(
+    diameter, cells_across, length_cells=4, *, nu, rho=1.0, dt, model="none", margin_cells=2
+):
     """A straight round pipe along a periodic x, walls on the y and z box faces."""
     check_positive("diameter", diameter)
     h = diameter / cells_across
@@ -185,15 +192,54 @@ def periodic_pipe(diameter, cells_across, length_cells=4, *, nu, rho=1.0, dt, mo
     sdf = geo.pipe_sdf(0.5 * diameter, 0.0, 0.0)
     chi, chi_c = geo.indicators(config, sdf)
     check_time_step(dt, h, 0.0, nu)
-    return _params(config, chi, chi_c, np.zeros((1, 1, 1)), rho=rho, nu=nu, dt=dt,
-                   eta=1e-6 * dt, rate=0.0, peak=0.0, cs=0.17)
+    return _params(
+        config,
+        chi,
+        chi_c,
+        np.zeros((1, 1, 1)),
+        rho=rho,
+        nu=nu,
+        dt=dt,
+        eta=1e-6 * dt,
+        rate=0.0,
+        peak=0.0,
+        cs=0.17,
+    )
 
 
-def periodic_box(shape, spacing, *, nu, dt, rho=1.0, model="none", cs=0.17,
-                 variable_eps=False, advection="van_leer", time_scheme="euler"):
+def periodic_box(
+    shape,
+    spacing,
+    *,
+    nu,
+    dt,
+    rho=1.0,
+    model="none",
+    cs=0.17,
+    variable_eps=False,
+    advection="van_leer",
+    time_scheme="euler",
+):
     """A fully periodic box without solids (Taylor–Green, decaying turbulence)."""
-    config = GasConfig(shape=tuple(shape), spacing=spacing, model=model,
-                       variable_eps=variable_eps, advection=advection, time_scheme=time_scheme)
+    config = GasConfig(
+        shape=tuple(shape),
+        spacing=spacing,
+        model=model,
+        variable_eps=variable_eps,
+        advection=advection,
+        time_scheme=time_scheme,
+    )
     chi = tuple(np.zeros(config.face_shape(d)) for d in range(3))
-    return _params(config, chi, np.zeros(config.shape), np.zeros((1, 1, 1)), rho=rho,
-                   nu=nu, dt=dt, eta=1.0, rate=0.0, peak=0.0, cs=cs)
+    return _params(
+        config,
+        chi,
+        np.zeros(config.shape),
+        np.zeros((1, 1, 1)),
+        rho=rho,
+        nu=nu,
+        dt=dt,
+        eta=1.0,
+        rate=0.0,
+        peak=0.0,
+        cs=cs,
+    )

@@ -23,9 +23,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from jaxdpi.cfd import _les
+from jaxdpi.cfd import _les, _pressure
 from jaxdpi.cfd import _momentum as mom
-from jaxdpi.cfd import _pressure
 from jaxdpi.cfd import _staggered as st
 from jaxdpi.cfd._config import GasConfig
 
@@ -107,8 +106,13 @@ def init_state(params: GasParams, u=None) -> GasState:
         u = tuple(jnp.zeros(cfg.face_shape(d)) for d in range(3))
     zeros = jnp.zeros(cfg.shape)
     return GasState(
-        t=jnp.asarray(0.0), u=tuple(jnp.asarray(c) for c in u), p=zeros,
-        eps=jnp.ones(cfg.shape), nu_t=zeros, c2=zeros, n=jnp.asarray(0, dtype=jnp.int32),
+        t=jnp.asarray(0.0),
+        u=tuple(jnp.asarray(c) for c in u),
+        p=zeros,
+        eps=jnp.ones(cfg.shape),
+        nu_t=zeros,
+        c2=zeros,
+        n=jnp.asarray(0, dtype=jnp.int32),
         rhs=tuple(jnp.zeros(cfg.face_shape(d)) for d in range(3)),
     )
 
@@ -176,15 +180,17 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
     visc = mom.viscous(cfg, state.u, state.eps, params.nu + nut)
     eps_old = st.faces_of_scalar(cfg, state.eps)
     eps_new = st.faces_of_scalar(cfg, forcing.eps)
-    rhs = tuple(a + w + f / params.rho for a, w, f in zip(adv, visc, forcing.force))
+    rhs = tuple(a + w + f / params.rho for a, w, f in zip(adv, visc, forcing.force, strict=True))
     if cfg.time_scheme == "ab2":
         first = state.n == 0
-        incr = tuple(jnp.where(first, r, 1.5 * r - 0.5 * r0) for r, r0 in zip(rhs, state.rhs))
+        incr = tuple(
+            jnp.where(first, r, 1.5 * r - 0.5 * r0) for r, r0 in zip(rhs, state.rhs, strict=True)
+        )
     else:
         incr = rhs
     u_star = tuple(
         penalise((e0 * v + dt * r) / e1, chi, dt, params.eta)
-        for e0, e1, v, r, chi in zip(eps_old, eps_new, state.u, incr, params.chi)
+        for e0, e1, v, r, chi in zip(eps_old, eps_new, state.u, incr, params.chi, strict=True)
     )
     t_new = state.t + dt
     u_new = apply_box_bc(params, u_star, t_new)
@@ -198,14 +204,20 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
             # the wall contour (χ = ½) keep the single volume weighting.
             u_new = tuple(
                 penalise(v, jnp.clip(2 * c - 1, 0.0, 1.0), dt, params.eta)
-                for v, c in zip(u_new, params.chi)
+                for v, c in zip(u_new, params.chi, strict=True)
             )
             u_new = apply_box_bc(params, u_new, t_new)
         u_new, dphi = _pressure.project(cfg, u_new, state.eps, forcing.eps, dt)
         phi = phi + dphi
     return GasState(
-        t=t_new, u=u_new, p=params.rho * phi / dt, eps=forcing.eps, nu_t=nut, c2=c2,
-        n=state.n + 1, rhs=rhs,
+        t=t_new,
+        u=u_new,
+        p=params.rho * phi / dt,
+        eps=forcing.eps,
+        nu_t=nut,
+        c2=c2,
+        n=state.n + 1,
+        rhs=rhs,
     )
 
 

@@ -25,14 +25,26 @@ def add_parser(subparsers):
     )
     p.add_argument("--spacing", type=float, default=0.5e-3, help="cell size [m] (paper: 0.2e-3)")
     flow = p.add_mutually_exclusive_group()
-    flow.add_argument("--flow-lpm", type=float, default=None,
-                      help="peak flow [L/min] reached at --t-ramp (default 70)")
-    flow.add_argument("--ramp-rate", type=float, default=None,
-                      help="inlet ramp rate [m/s^2] (paper: 150, 75); plateau at 70 L/min")
+    flow.add_argument(
+        "--flow-lpm",
+        type=float,
+        default=None,
+        help="peak flow [L/min] reached at --t-ramp (default 70)",
+    )
+    flow.add_argument(
+        "--ramp-rate",
+        type=float,
+        default=None,
+        help="inlet ramp rate [m/s^2] (paper: 150, 75); plateau at 70 L/min",
+    )
     p.add_argument("--t-ramp", type=float, default=0.2, help="ramp duration [s]")
     p.add_argument("--time", type=float, default=2e-3, help="physical time to simulate [s]")
-    p.add_argument("--start-time", type=float, default=0.0,
-                   help="clock at the start [s] (e.g. 0.2 starts on the plateau)")
+    p.add_argument(
+        "--start-time",
+        type=float,
+        default=0.0,
+        help="clock at the start [s] (e.g. 0.2 starts on the plateau)",
+    )
     p.add_argument("--dt", type=float, default=None, help="time step [s] (default 0.9 x safe)")
     p.add_argument("--model", choices=["dynamic", "smagorinsky", "none"], default="dynamic")
     p.add_argument("--snapshots", type=int, default=4, help="number of HDF5 snapshots")
@@ -51,8 +63,12 @@ def main(args) -> int:
 
     try:
         params = screen_haler(
-            args.spacing, peak_flow_lpm=args.flow_lpm, ramp_rate=args.ramp_rate,
-            t_ramp=args.t_ramp, dt=args.dt, model=args.model,
+            args.spacing,
+            peak_flow_lpm=args.flow_lpm,
+            ramp_rate=args.ramp_rate,
+            t_ramp=args.t_ramp,
+            dt=args.dt,
+            model=args.model,
         )
         if args.time <= 0:
             raise ValueError(f"--time={args.time!r} must be a positive number")
@@ -63,9 +79,11 @@ def main(args) -> int:
         return 2
     cfg = params.config
     os.makedirs(args.out, exist_ok=True)
-    print(f"[gas] grid {cfg.shape} = {cfg.shape[0] * cfg.shape[1] * cfg.shape[2]} cells, "
-          f"h = {cfg.spacing * 1e3:.3g} mm, dt = {float(params.dt):.3g} s, model {cfg.model}, "
-          f"peak inlet {float(params.inlet_peak):.2f} m/s, ramp {float(params.inlet_rate):.1f} m/s^2")
+    print(
+        f"[gas] grid {cfg.shape} = {cfg.shape[0] * cfg.shape[1] * cfg.shape[2]} cells, "
+        f"h = {cfg.spacing * 1e3:.3g} mm, dt = {float(params.dt):.3g} s, model {cfg.model}, "
+        f"peak inlet {float(params.inlet_peak):.2f} m/s, ramp {float(params.inlet_rate):.1f} m/s^2"
+    )
     state = init_state(params)
     state = eqx.tree_at(lambda s: s.t, state, jnp.asarray(float(args.start_time)))
     snapshots = []
@@ -75,28 +93,45 @@ def main(args) -> int:
         name = f"gas_{len(snapshots):04d}.h5"
         fields = _diagnostics.cell_fields(params, s)
         hdf5_fields.write_snapshot(
-            os.path.join(args.out, name), {k: fields[k] for k in names}, time=float(s.t),
-            spacing=cfg.spacing, origin=cfg.origin, shape=cfg.shape,
+            os.path.join(args.out, name),
+            {k: fields[k] for k in names},
+            time=float(s.t),
+            spacing=cfg.spacing,
+            origin=cfg.origin,
+            shape=cfg.shape,
         )
         snapshots.append((float(s.t), name))
-        xdmf_fields.write_xdmf(os.path.join(args.out, "gas.xdmf"), snapshots, shape=cfg.shape,
-                               spacing=cfg.spacing, origin=cfg.origin, fields=names)
+        xdmf_fields.write_xdmf(
+            os.path.join(args.out, "gas.xdmf"),
+            snapshots,
+            shape=cfg.shape,
+            spacing=cfg.spacing,
+            origin=cfg.origin,
+            fields=names,
+        )
 
     state, s_per_step = _run.run(params, state, args.time, args.snapshots, on_chunk)
     figures.midplane_speed(params, state, os.path.join(args.out, "midplane_speed.png"))
     diag = _diagnostics.inlet_outlet(params, state)
     summary = {
-        "shape": list(cfg.shape), "spacing_m": cfg.spacing, "dt_s": float(params.dt),
-        "t_end_s": float(state.t), "steps": int(state.n), "model": cfg.model,
-        "seconds_per_step": s_per_step, **diag,
+        "shape": list(cfg.shape),
+        "spacing_m": cfg.spacing,
+        "dt_s": float(params.dt),
+        "t_end_s": float(state.t),
+        "steps": int(state.n),
+        "model": cfg.model,
+        "seconds_per_step": s_per_step,
+        **diag,
     }
     tmp = os.path.join(args.out, ".summary.json.tmp")
     with open(tmp, "w") as f:
         json.dump(summary, f, indent=2)
     os.replace(tmp, os.path.join(args.out, "summary.json"))
-    print(f"[gas] done: dp inlet-outlet = {diag.get('dp', float('nan')):.1f} Pa, "
-          f"q_out/q_in = {diag['q_out'] / max(diag['q_in'], 1e-300):.4f}, "
-          f"{s_per_step:.3g} s/step; output in {args.out}")
+    print(
+        f"[gas] done: dp inlet-outlet = {diag.get('dp', float('nan')):.1f} Pa, "
+        f"q_out/q_in = {diag['q_out'] / max(diag['q_in'], 1e-300):.4f}, "
+        f"{s_per_step:.3g} s/step; output in {args.out}"
+    )
     return 0
 
 

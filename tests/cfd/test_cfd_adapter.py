@@ -7,8 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxdpi.cfd import _jaxcfd as jc
-from jaxdpi.cfd import _les
-from jaxdpi.cfd import periodic_box
+from jaxdpi.cfd import _les, periodic_box
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -17,10 +16,8 @@ def _random_periodic_velocity(grid, seed=0):
     keys = jax.random.split(jax.random.PRNGKey(seed), 3)
     bc = jc.boundaries.periodic_boundary_conditions(3)
     return tuple(
-        jc.grids.GridVariable(
-            jc.grids.GridArray(jax.random.normal(k, grid.shape), off, grid), bc
-        )
-        for k, off in zip(keys, grid.cell_faces)
+        jc.grids.GridVariable(jc.grids.GridArray(jax.random.normal(k, grid.shape), off, grid), bc)
+        for k, off in zip(keys, grid.cell_faces, strict=True)
     )
 
 

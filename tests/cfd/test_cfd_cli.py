@@ -20,14 +20,33 @@ def _run(argv):
 
 def test_gas_command_writes_snapshots_xdmf_and_figure(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = _run(["--spacing", "0.875e-3", "--time", "2e-4", "--start-time", "0.2",
-               "--snapshots", "2", "--model", "smagorinsky", "--out", str(out)])
+    rc = _run(
+        [
+            "--spacing",
+            "0.875e-3",
+            "--time",
+            "2e-4",
+            "--start-time",
+            "0.2",
+            "--snapshots",
+            "2",
+            "--model",
+            "smagorinsky",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     log = capsys.readouterr().out
     assert "chunk 1/2" in log and "chunk 2/2" in log
     files = sorted(p.name for p in out.iterdir())
-    assert files == ["gas.xdmf", "gas_0000.h5", "gas_0001.h5", "midplane_speed.png",
-                     "summary.json"]  # no temporary files left behind
+    assert files == [
+        "gas.xdmf",
+        "gas_0000.h5",
+        "gas_0001.h5",
+        "midplane_speed.png",
+        "summary.json",
+    ]  # no temporary files left behind
     snap = hdf5_fields.read_snapshot(out / "gas_0001.h5")
     shape = tuple(int(n) for n in snap["attrs"]["shape"])
     assert snap["velocity"].shape == (*shape, 3)

@@ -59,8 +59,10 @@ def test_flow_rate_sweep_does_not_recompile_and_vmaps():
     a = sweep(jnp.asarray([30.0, 17.0]))
     b = sweep(jnp.asarray([40.0, 10.0]))  # new flow rates: same compiled code
     assert len(traces) == 1
-    np.testing.assert_allclose(np.asarray(a[1]), np.asarray(a[0]) * 17.0 / 30.0, rtol=1e-12,
-                               atol=1e-15)
-    np.testing.assert_allclose(np.asarray(b[0]), np.asarray(a[0]) * 40.0 / 30.0, rtol=1e-12,
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        np.asarray(a[1]), np.asarray(a[0]) * 17.0 / 30.0, rtol=1e-12, atol=1e-15
+    )
+    np.testing.assert_allclose(
+        np.asarray(b[0]), np.asarray(a[0]) * 40.0 / 30.0, rtol=1e-12, atol=1e-15
+    )
     assert float(jnp.abs(a[0]).max()) > 0

@@ -30,7 +30,9 @@ def _developed_pipe(cells_across):
     forcing = cfd.GasForcing(eps=state.eps, force=force)
     # slowest mode decays like exp(-5.78 ν t / R²): 2 R²/ν leaves < 1e-5
     n_steps = int(2.0 * R**2 / NU / dt)
-    run = jax.jit(lambda s: jax.lax.fori_loop(0, n_steps, lambda i, s: cfd.step(params, s, forcing), s))
+    run = jax.jit(
+        lambda s: jax.lax.fori_loop(0, n_steps, lambda i, s: cfd.step(params, s, forcing), s)
+    )
     ux = np.asarray(run(state).u[0])[0]
     q = ux.sum() * h * h
     j = cfg.shape[1] // 2  # even cell count: centreline between four faces

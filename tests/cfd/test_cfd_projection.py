@@ -43,13 +43,13 @@ def _blob(cfg, centre):
     x, y, z = geo.face_coords(cfg, None)
     lengths = [n * cfg.spacing for n in cfg.shape]
     bump = 1.0
-    for c, xc, length in zip((x, y, z), centre, lengths):
+    for c, xc, length in zip((x, y, z), centre, lengths, strict=True):
         bump = bump * (1 + np.cos(2 * np.pi * (c - xc) / length)) / 2
     return jnp.asarray(1.0 - 0.4 * bump)
 
 
 def _continuity_residual(cfg, u, eps_old, eps_new):
-    mass = tuple(e * v for e, v in zip(st.faces_of_scalar(cfg, eps_new), u))
+    mass = tuple(e * v for e, v in zip(st.faces_of_scalar(cfg, eps_new), u, strict=True))
     return (eps_new - eps_old) / DT + st.divergence(cfg, mass)
 
 
@@ -60,8 +60,11 @@ def test_prescribed_eps_satisfies_discrete_continuity(box):
     eps_new = _blob(cfg, (0.52, 0.5, 0.4))  # the particle cloud moved
     u_star = _random_u(cfg)
     if box == "outlet+walls":  # impermeable wall values on the x-upper, y faces
-        u_star = (u_star[0].at[-1].set(0.0), u_star[1].at[:, 0].set(0.0).at[:, -1].set(0.0),
-                  u_star[2])
+        u_star = (
+            u_star[0].at[-1].set(0.0),
+            u_star[1].at[:, 0].set(0.0).at[:, -1].set(0.0),
+            u_star[2],
+        )
     u, _ = _pressure.project(cfg, u_star, eps_old, eps_new, DT)
     before = _continuity_residual(cfg, u_star, eps_old, eps_new)
     after = _continuity_residual(cfg, u, eps_old, eps_new)
@@ -77,8 +80,10 @@ def test_eps_one_reduces_to_incompressible_projection(box):
     u_var, _ = _pressure.project(cfg_var, u_star, ones, ones, DT)
     u_dir, _ = _pressure.project(cfg_direct, u_star, ones, ones, DT)
     div = st.divergence(cfg_direct, u_dir)
-    assert float(jnp.abs(div).max()) < 1e-9 * float(jnp.abs(st.divergence(cfg_direct, u_star)).max())
-    for a, b in zip(u_var, u_dir):
+    assert float(jnp.abs(div).max()) < 1e-9 * float(
+        jnp.abs(st.divergence(cfg_direct, u_star)).max()
+    )
+    for a, b in zip(u_var, u_dir, strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-9)
 
 

@@ -55,11 +55,14 @@ def test_grid_too_coarse_for_eight_cells_is_refused():
         cfd.screen_haler(1e-3)
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    ({"peak_flow_lpm": 0.0}, "peak_flow_lpm"),
-    ({"peak_flow_lpm": -40.0}, "peak_flow_lpm"),
-    ({"ramp_rate": -150.0}, "ramp_rate"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"peak_flow_lpm": 0.0}, "peak_flow_lpm"),
+        ({"peak_flow_lpm": -40.0}, "peak_flow_lpm"),
+        ({"ramp_rate": -150.0}, "ramp_rate"),
+    ],
+)
 def test_non_positive_flow_rate_is_refused(kwargs, name):
     with pytest.raises(ValueError, match=f"{name}=.* must be a positive number"):
         cfd.screen_haler(COARSE, **kwargs)
