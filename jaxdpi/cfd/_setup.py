@@ -137,6 +137,13 @@ def screen_haler(
     Raises:
       ValueError naming the parameter and the allowed/safe value (flow rate
       ≤ 0, fewer than 8 cells across, blocked flow path, CFL/diffusion).
+
+    Near-wall resolution: at 70 L/min (Re ≈ 14 000) Blasius' friction factor
+    gives u_τ ≈ 1.8 m/s, so one cell is h⁺ ≈ 24 at 0.2 mm and ≈ 61 at 0.5 mm:
+    the viscous sublayer is not resolved and there is no wall model; the
+    resolved viscous wall shear is well below the Blasius value (measured
+    ≈ 5× lower at 0.5 mm, see experiments/gas_screen_haler.py and
+    CFD_NOTES.md).
     """
     geom = geometry or geo.ScreenHaler()
     check_positive("spacing", spacing)
