@@ -18,6 +18,9 @@ excluded (each jitted function is run once before timing), for
                  step is periodic — it uses FFTs where ours uses the dense
                  fast-diagonalisation transforms that walls and an outlet need.
 
+Each figure is the minimum over ``--repeats`` timed calls of ``--steps`` steps,
+the cases interleaved round by round (the machine may be shared).
+
 Usage: ``python benchmarks/bench_gas.py [--spacing 2e-4] [--steps 8] [--repeats 3]``.
 Ends with ``RESULT name=value`` lines.
 """
@@ -27,7 +30,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import platform
-import statistics
 import time
 
 import equinox as eqx
@@ -40,27 +42,17 @@ from jaxdpi import cfd
 from jaxdpi.cfd import _jaxcfd as jc
 
 
-def _time(fn, state, repeats):
-    state = fn(state)  # compile + first run, excluded
-    jax.block_until_ready(state)
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        state = fn(state)
-        jax.block_until_ready(state)
-        samples.append(time.perf_counter() - t0)
-    return statistics.median(samples)
-
-
-def _ours(params, steps, repeats):
+def _ours(params, steps):
+    """(jitted n-step function, warmed-up state) for our step on the plateau flow."""
     state = cfd.init_state(params)
-    state = eqx.tree_at(lambda s: s.t, state, jnp.asarray(0.2))  # plateau flow
+    state = eqx.tree_at(lambda s: s.t, state, jnp.asarray(0.2))
     fn = jax.jit(lambda s: cfd.advance(params, s, steps))
-    state = fn(state)  # develop some flow so the LES acts on a non-trivial field
-    return _time(fn, state, repeats) / steps
+    # compile, then develop some flow so the LES acts on a non-trivial field
+    state = jax.block_until_ready(fn(fn(state)))
+    return fn, state
 
 
-def _bare(shape, spacing, steps, repeats):
+def _bare(shape, spacing, steps):
     grid = jc.grids.Grid(shape, domain=tuple((0.0, n * spacing) for n in shape))
     bc = jc.boundaries.periodic_boundary_conditions(3)
     keys = jax.random.split(jax.random.PRNGKey(0), 3)
@@ -72,7 +64,23 @@ def _bare(shape, spacing, steps, repeats):
         density=1.2, viscosity=1.8e-5, dt=1e-6, grid=grid
     )
     fn = jax.jit(jc.funcutils.repeated(step, steps))
-    return _time(fn, v, repeats) / steps
+    return fn, jax.block_until_ready(fn(v))
+
+
+def _interleaved_min(cases, repeats):
+    """Time every case once per round, ``repeats`` rounds; minimum per case [s].
+
+    Interleaving spreads the load of other processes on a shared machine over
+    all cases alike; the minimum is the least disturbed sample.
+    """
+    best = {name: float("inf") for name in cases}
+    for _ in range(repeats):
+        for name, (fn, state) in cases.items():
+            t0 = time.perf_counter()
+            state = jax.block_until_ready(fn(state))
+            best[name] = min(best[name], time.perf_counter() - t0)
+            cases[name] = (fn, state)
+    return best
 
 
 def main(argv=None):
@@ -89,6 +97,9 @@ def main(argv=None):
 
     params = cfd.screen_haler(args.spacing, peak_flow_lpm=70.0)
     cfg = params.config
+    if args.steps % cfg.dynamic_every:
+        # every timed call must hold the same number of coefficient updates
+        ap.error(f"--steps={args.steps} must be a multiple of dynamic_every={cfg.dynamic_every}")
     cells = int(np.prod(cfg.shape))
     print(
         f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), "
@@ -98,26 +109,21 @@ def main(argv=None):
         f"screen-haler grid {cfg.shape} = {cells} cells at h = {args.spacing * 1e3:.3g} mm, "
         f"dt = {float(params.dt):.3g} s, {args.steps} steps x {args.repeats} repeats"
     )
-    results = {}
     runs = [("les", params)]
     if not args.skip_variants:
-        runs += [
-            (
-                "les_dyn1",
-                dataclasses.replace(params, config=dataclasses.replace(cfg, dynamic_every=1)),
-            ),
-            (
-                "smag",
-                dataclasses.replace(params, config=dataclasses.replace(cfg, model="smagorinsky")),
-            ),
-        ]
-    for name, p in runs:
-        s = _ours(p, args.steps, args.repeats)
-        results[name] = s
-        print(f"{name:9s} {s:.4g} s/step  {cells / s:.4g} cell-updates/s")
-    s = _bare(cfg.shape, args.spacing, args.steps, args.repeats)
-    results["bare"] = s
-    print(f"{'bare':9s} {s:.4g} s/step  {cells / s:.4g} cell-updates/s  (jax-cfd, periodic)")
+        for name, change in (
+            ("les_dyn1", {"dynamic_every": 1}),
+            ("smag", {"model": "smagorinsky"}),
+        ):
+            runs.append(
+                (name, dataclasses.replace(params, config=dataclasses.replace(cfg, **change)))
+            )
+    cases = {name: _ours(p, args.steps) for name, p in runs}
+    cases["bare"] = _bare(cfg.shape, args.spacing, args.steps)
+    results = {k: v / args.steps for k, v in _interleaved_min(cases, args.repeats).items()}
+    for name, s in results.items():
+        note = "  (jax-cfd, periodic)" if name == "bare" else ""
+        print(f"{name:9s} {s:.4g} s/step  {cells / s:.4g} cell-updates/s{note}")
     print(f"RESULT les_s_per_step={results['les']:.6g}")
     print(f"RESULT les_cell_updates_per_s={cells / results['les']:.6g}")
     print(f"RESULT bare_s_per_step={results['bare']:.6g}")

@@ -217,7 +217,9 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
         nu_t=nut,
         c2=c2,
         n=state.n + 1,
-        rhs=rhs,
+        # Only Adams–Bashforth needs the tendency next step; passing the old
+        # (zero) arrays through keeps Euler from materialising it.
+        rhs=rhs if cfg.time_scheme == "ab2" else state.rhs,
     )
 
 
