@@ -67,34 +67,50 @@ def _remove_mean(config: GasConfig, rhs):
     return rhs if config.has_outlet else rhs - jnp.mean(rhs)
 
 
-def _pcg(matvec, precond, b, tol, maxiter):
+def _pcg(matvec, precond, b, tol, maxiter, scale):
+    """Preconditioned CG from the initial guess ``precond(b)``.
+
+    The operator and preconditioner are both negative (semi)definite here, so
+    rᵀz and pᵀAp are negative; CG is unchanged by that common sign. Stops at
+    ``|r| ≤ tol |b|``, after ``maxiter`` iterations, or when pᵀAp and rᵀz stop
+    sharing a sign or rᵀz vanishes: that happens when the residual is already
+    at round-off, e.g. in the second projection pass whose right-hand side is
+    nearly zero (0/0 there produced NaN).
+    """
     x = precond(b)
     r = b - matvec(x)
     z = precond(r)
-    bnorm = jnp.sqrt(jnp.vdot(b, b))
+    bnorm = jnp.maximum(jnp.sqrt(jnp.vdot(b, b)), scale)
     thresh = (tol * bnorm) ** 2
 
     def cond(c):
-        _, r, _, _, _, k = c
-        return (jnp.vdot(r, r) > thresh) & (k < maxiter)
+        _, r, _, _, rz, k, ok = c
+        return (jnp.vdot(r, r) > thresh) & (k < maxiter) & ok & (rz != 0)
 
     def body(c):
-        x, r, z, p, rz, k = c
+        x, r, z, p, rz, k, _ = c
         ap = matvec(p)
-        alpha = rz / jnp.vdot(p, ap)
+        pap = jnp.vdot(p, ap)
+        ok = pap * rz > 0
+        alpha = jnp.where(ok, rz / jnp.where(ok, pap, 1.0), 0.0)
         x = x + alpha * p
         r = r - alpha * ap
         z = precond(r)
         rz_new = jnp.vdot(r, z)
-        p = z + (rz_new / rz) * p
-        return x, r, z, p, rz_new, k + 1
+        beta = rz_new / jnp.where(rz != 0, rz, 1.0)
+        return x, r, z, z + beta * p, rz_new, k + 1, ok
 
-    init = (x, r, z, z, jnp.vdot(r, z), 0)
+    init = (x, r, z, z, jnp.vdot(r, z), 0, jnp.asarray(True))
     return jax.lax.while_loop(cond, body, init)[0]
 
 
-def solve_phi(config: GasConfig, eps_faces, rhs):
-    """Solve ∇·(ε ∇φ) = rhs for φ at cell centres (shape ``config.shape``)."""
+def solve_phi(config: GasConfig, eps_faces, rhs, scale=0.0):
+    """Solve ∇·(ε ∇φ) = rhs for φ at cell centres (shape ``config.shape``).
+
+    ``scale`` [1/s]: a typical norm of a right-hand side for this flow; the CG
+    tolerance is relative to ``max(|rhs|, scale)``, so a right-hand side that
+    is already at round-off (second projection pass) is not iterated on.
+    """
     pinv = laplacian_pinv(config)
     rhs = _remove_mean(config, rhs)
     if not config.variable_eps:
@@ -107,7 +123,7 @@ def solve_phi(config: GasConfig, eps_faces, rhs):
         return _remove_mean(config, pinv(r))
 
     def solve(mv, b):
-        return _pcg(mv, precond, b, config.cg_tol, config.cg_maxiter)
+        return _pcg(mv, precond, b, config.cg_tol, config.cg_maxiter, scale)
 
     return jax.lax.custom_linear_solve(matvec, rhs, solve, symmetric=True)
 
@@ -125,6 +141,11 @@ def project(config: GasConfig, u_star, eps_old, eps_new, dt):
     eps_faces = st.faces_of_scalar(config, eps_new)
     mass = tuple(e * v for e, v in zip(eps_faces, u_star, strict=True))
     rhs = st.divergence(config, mass) + (eps_new - eps_old) / dt
-    phi = solve_phi(config, eps_faces, rhs)
+    # |ε u|/h per cell over the box: the size of a right-hand side of order one.
+    scale = jax.lax.stop_gradient(
+        sum(jnp.sqrt(jnp.vdot(m, m)) for m in mass) / config.spacing
+        + jnp.sqrt(jnp.vdot(eps_new - eps_old, eps_new - eps_old)) / dt
+    )
+    phi = solve_phi(config, eps_faces, rhs, scale)
     grad = st.gradient(config, phi, st.pressure_sides)
     return tuple(v - g for v, g in zip(u_star, grad, strict=True)), phi

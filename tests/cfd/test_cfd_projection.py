@@ -103,3 +103,32 @@ def test_step_with_prescribed_eps_and_particle_force():
     # the uniform push adds DT·f/ρ of x-momentum per unit volume (periodic box)
     gained = float(jnp.sum(st.faces_of_scalar(cfg, eps_new)[0] * (forced.u[0] - free.u[0])))
     np.testing.assert_allclose(gained / np.prod(SHAPE), DT * 5.0 / float(params.rho), rtol=1e-6)
+
+
+def test_grad_through_variable_eps_projection_matches_central_differences():
+    """d/da of a weighted x-velocity after one step when the cloud moves by a (CG path)."""
+    shape = (8, 6, 6)
+    params = cfd.periodic_box(shape, H, nu=1e-3, dt=DT, variable_eps=True)
+    cfg = params.config
+    x, _, _ = geo.face_coords(cfg, None)
+    length = shape[0] * H
+
+    def cloud(shift):  # whole-period harmonic: Σε is conserved as it moves
+        return 1.0 - 0.2 * (1 + jnp.cos(2 * jnp.pi * (jnp.asarray(x) - shift) / length)) / 2
+
+    state = cfd.init_state(params, _random_u(cfg, seed=4))
+    state = eqx.tree_at(lambda s: s.eps, state, cloud(0.0))
+    weights = jnp.asarray(np.random.default_rng(0).normal(size=cfg.face_shape(0)))
+    zero_force = cfd.no_forcing(params, state).force
+
+    def probe(a):
+        forcing = cfd.GasForcing(eps=cloud(a), force=zero_force)
+        return jnp.sum(weights * cfd.step(params, state, forcing).u[0])
+
+    f = jax.jit(jax.value_and_grad(probe))
+    a = jnp.asarray(0.02)
+    _, g = f(a)
+    da = 1e-5
+    fd = (f(a + da)[0] - f(a - da)[0]) / (2 * da)
+    assert float(jnp.abs(g)) > 0
+    np.testing.assert_allclose(float(g), float(fd), rtol=1e-5)
