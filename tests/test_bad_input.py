@@ -4,7 +4,6 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from dem_cases import R_API, no_gravity_params, sphere_on_wall
 
 from jaxdpi.dem import (
     DEMConfig,
@@ -16,6 +15,8 @@ from jaxdpi.dem import (
     make_particles,
 )
 from jaxdpi.dem.walls import CylinderWall
+
+from dem_cases import R_API, no_gravity_params, sphere_on_wall
 
 
 @pytest.mark.parametrize(

@@ -3,7 +3,6 @@ momentum conservation with weighted API."""
 
 import numpy as np
 import pytest
-from dem_cases import R_API, R_CARRIER, no_gravity_params
 
 from jaxdpi.coarse import (
     check_coarsening_factor,
@@ -12,6 +11,8 @@ from jaxdpi.coarse import (
     representative_subset,
 )
 from jaxdpi.dem import DEMConfig, Simulation, make_particles
+
+from dem_cases import R_API, R_CARRIER, no_gravity_params
 
 
 def _carrier_with_api(n_copies, weight, interactions=((0, 0), (0, 1))):

@@ -11,10 +11,11 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from dem_cases import R_API, R_CARRIER, no_gravity_params
 
 from jaxdpi.dem import DEMConfig, Simulation, make_particles
 from jaxdpi.dem.forces import hamaker_sphere_sphere
+
+from dem_cases import R_API, R_CARRIER, no_gravity_params
 
 A, S_MIN = 1e-19, 1e-9
 

@@ -9,10 +9,11 @@ t_c = 2.9432 delta_max / v); rigid-body impact with Coulomb friction in gross sl
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from dem_cases import R_API, no_gravity_params, record, sphere_on_wall, sphere_pair
 
 from jaxdpi import materials as mat
 from jaxdpi.dem import DEMConfig
+
+from dem_cases import R_API, no_gravity_params, record, sphere_on_wall, sphere_pair
 
 
 def hertz_theory(m_star, r_star, y_star, v):

@@ -3,10 +3,11 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from dem_cases import R_API, R_CARRIER, no_gravity_params
 
 from jaxdpi.dem import DEMConfig, Simulation, make_particles
 from jaxdpi.dem.forces import hamaker_sphere_sphere
+
+from dem_cases import R_API, R_CARRIER, no_gravity_params
 
 
 def reference_static_forces(x, r, hamaker, s_min, young=1e9, nu=0.35):
@@ -130,7 +131,9 @@ def test_batched_lists_grow_when_one_member_overflows():
     states = eqx.tree_at(lambda s: s.particles.x, states, squeezed)
     grown = sim.rebuild(states, batched=True)
     assert sim.regrow_count == 1
-    assert sum(pl.capacity for pl in grown.pair_lists) > sum(pl.capacity for pl in states.pair_lists)
+    assert sum(pl.capacity for pl in grown.pair_lists) > sum(
+        pl.capacity for pl in states.pair_lists
+    )
     single = Simulation(p, params, config=DEMConfig(), dt=2e-9)
     member = eqx.tree_at(lambda s: s.particles.x, single.init_state(), jnp.asarray(x0 * 0.6))
     member = single.rebuild(member)

@@ -9,9 +9,10 @@ directly; the epsd2 spring reaches the same limit torque after a short elastic p
 import numpy as np
 import pytest
 
-from dem_cases import R_API, no_gravity_params
 from jaxdpi import materials as mat
 from jaxdpi.dem import DEMConfig, PlaneWall, Simulation, make_particles
+
+from dem_cases import R_API, no_gravity_params
 
 
 @pytest.mark.parametrize("model", ["cdt", "epsd2"])
@@ -25,7 +26,11 @@ def test_rolling_sphere_decelerates_at_five_sevenths_mu_r_g(model):
     )
     params = no_gravity_params(gravity=(0.0, 0.0, -g), hamaker=0.0, mu_r=mu_r)
     sim = Simulation(
-        p, params, walls=(PlaneWall([0, 0, 0], [0, 0, 1]),), config=DEMConfig(skin=2e-6, rolling_model=model), dt=2e-9
+        p,
+        params,
+        walls=(PlaneWall([0, 0, 0], [0, 0, 1]),),
+        config=DEMConfig(skin=2e-6, rolling_model=model),
+        dt=2e-9,
     )
     state = sim.run(sim.init_state(), 500)  # let the epsd2 spring load
     v1, t1 = float(state.particles.v[0, 0]), float(state.time)

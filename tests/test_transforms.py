@@ -5,9 +5,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from dem_cases import R_API, no_gravity_params, sphere_on_wall, with_params
 
 from jaxdpi.dem import broadcast_params
+
+from dem_cases import R_API, no_gravity_params, sphere_on_wall, with_params
 
 
 def _cohesive_wall_case(n_speed=0.2):
@@ -91,9 +92,9 @@ def test_jit_step_is_pure_and_repeatable():
 def test_batched_run_with_rebuilds_at_different_times_matches_single_runs():
     """Members need list rebuilds at different steps (different speeds, small skin);
     the frozen-member while loop must still give each member its own exact run."""
-    from dem_cases import sphere_on_wall as make
-
     from jaxdpi.dem import DEMConfig
+
+    from dem_cases import sphere_on_wall as make
 
     speeds = [0.05, 0.2, 0.35, 0.5]
     sims = [make(s, gap=20e-9, dt=1e-9, config=DEMConfig(skin=4e-8)) for s in speeds]

@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
-from dem_cases import R_API, no_gravity_params
 
 from jaxdpi.dem import CylinderWall, DEMConfig, DiskWall, PlaneWall, Simulation, make_particles
+
+from dem_cases import R_API, no_gravity_params
 
 
 def test_signed_distances_and_normals():

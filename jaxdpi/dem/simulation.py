@@ -8,6 +8,8 @@ NaN/Inf and reports progress.
 
 from __future__ import annotations
 
+import os
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -30,6 +32,7 @@ from jaxdpi.dem.neighbors import (
 from jaxdpi.dem.params import DEMConfig, DEMParams, validate_params
 from jaxdpi.dem.particles import Particles
 from jaxdpi.dem.timestep import check_time_step
+from jaxdpi.io.checkpoint import load_state, save_state
 from jaxdpi.progress import Progress
 
 
@@ -254,10 +257,16 @@ class Simulation:
         chunk_steps=5000,
         progress=False,
         label="dem",
+        checkpoint=None,
     ):
-        """Advance ``state`` by ``n_steps`` steps (host-driven chunks)."""
+        """Advance ``state`` by ``n_steps`` steps (host-driven chunks).
+
+        With ``checkpoint`` (a file path) the state is saved atomically after every chunk,
+        and a run started again with the same state, step count and path resumes from
+        the last saved chunk instead of starting over.
+        """
         params = self.params if params is None else params
-        return self._drive(state, n_steps, params, False, chunk_steps, progress, label)
+        return self._drive(state, n_steps, params, False, chunk_steps, progress, label, checkpoint)
 
     def run_batch(
         self,
@@ -270,19 +279,30 @@ class Simulation:
     ):
         """Advance a stacked batch of states (see :meth:`init_batch`) with batched params."""
         validate_params(params_batch)
-        return self._drive(states, n_steps, params_batch, True, chunk_steps, progress, label)
+        return self._drive(states, n_steps, params_batch, True, chunk_steps, progress, label, None)
 
-    def _drive(self, state, n_steps, params, batched, chunk_steps, progress, label):
+    def _drive(self, state, n_steps, params, batched, chunk_steps, progress, label, checkpoint):
         n_steps = int(n_steps)
         if n_steps < 0:
             raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+        if not chunk_steps >= 1:
+            raise ValueError(f"chunk_steps must be >= 1, got {chunk_steps}")
+        start0 = int(np.max(np.asarray(state.step)))
+        if checkpoint is not None and os.path.exists(checkpoint):
+            saved, meta = load_state(checkpoint)
+            if meta.get("start_step") != start0 or meta.get("target_step") != start0 + n_steps:
+                raise ValueError(
+                    f"checkpoint {checkpoint} belongs to a run from step {meta.get('start_step')} to "
+                    f"{meta.get('target_step')}, not {start0} to {start0 + n_steps}; remove it or pass another path"
+                )
+            state = saved  # resume the interrupted run
         # The stored forces belong to whatever parameters made them; recompute them with
         # these parameters so the first half kick is consistent (a no-op otherwise).
         if batched:
             state = self._refresh_batch(params, self.config, self.walls, state, self.dt)
         else:
             state = self._refresh(params, self.config, self.walls, state, self.dt)
-        start = np.asarray(state.step).copy()
+        start = np.full_like(np.asarray(state.step), start0)
         target = start + n_steps
         last_rebuild_step = np.full_like(start, -1)
         with Progress(n_steps, label, enabled=progress) as bar:
@@ -314,6 +334,9 @@ class Simulation:
                     state = self.rebuild(state, batched)
                     last_rebuild_step = np.asarray(state.step).copy()
                 bar.update(int(np.min(np.asarray(state.step) - start)))
+                if checkpoint is not None:
+                    meta = {"start_step": start0, "target_step": start0 + n_steps}
+                    save_state(checkpoint, state, meta)
         return state
 
     def rebuild(self, state: DEMState, batched=False) -> DEMState:
