@@ -328,9 +328,9 @@ def allocate_pair_lists(particles: Particles, *, interactions, reach, skin, meth
         sa, sb = (b, a) if a < b else (a, b)
         query = np.flatnonzero(species == sa)
         target = np.flatnonzero(species == sb)
-        if query.size == 0 or target.size == 0:
-            continue
         half = sa == sb
+        if query.size == 0 or target.size == 0 or (half and query.size < 2):
+            continue  # no pair can ever form: skip the kernel altogether
         rq, rt = radius[query].max(), radius[target].max()
         cell = rq + rt + reach * rq * rt / (rq + rt) + skin
         use = method
