@@ -50,12 +50,15 @@ def test_grad_of_rebound_speed_wrt_hamaker_matches_finite_differences():
 
 def test_grad_finite_at_contact_onset():
     """Gradient wrt the approach speed of a run that ends right as contact starts."""
+    from jaxdpi.dem.integrate import verlet_step
+
     sim, st = sphere_on_wall(0.5, params=no_gravity_params(hamaker=0.0), gap=1e-9, dt=1e-9)
-    roll = sim.rollout_fn(3, chunk=3)
 
     def z_final(v0):
         s = eqx.tree_at(lambda s: s.particles.v, st, st.particles.v.at[0, 2].set(-v0))
-        return roll(sim.params, s).particles.x[0, 2]
+        for _ in range(3):  # the second step makes first contact
+            s = verlet_step(sim.params, sim.config, sim.walls, s, sim.dt)
+        return s.particles.x[0, 2]
 
     g = jax.grad(z_final)(0.5)
     assert np.isfinite(float(g))
