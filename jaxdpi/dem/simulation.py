@@ -19,14 +19,12 @@ from jaxdpi.dem import integrate
 from jaxdpi.dem.integrate import DEMState
 from jaxdpi.dem.neighbors import (
     _build_wall_jit,
-    _resize,
     allocate_pair_lists,
     allocate_wall_lists,
     build_staged,
     grow_until_fits,
     grow_wall_until_fits,
     overflowed,
-    resize_wall_list,
     wall_overflowed,
 )
 from jaxdpi.dem.params import DEMConfig, DEMParams, validate_params
@@ -92,6 +90,19 @@ def _max_relative_overlap(state: DEMState, geometry):
     return worst, where
 
 
+_ADVANCE = jax.jit(integrate.advance, static_argnums=(1,))
+_ADVANCE_BATCH = jax.jit(
+    jax.vmap(integrate.advance, in_axes=(0, None, None, 0, 0, None)), static_argnums=(1,)
+)
+_REBUILD_BATCH = jax.jit(jax.vmap(integrate.rebuild_lists, in_axes=(None, 0)))
+_REFRESH = jax.jit(integrate.refresh_forces, static_argnums=(1,))
+_REFRESH_BATCH = jax.jit(
+    jax.vmap(integrate.refresh_forces, in_axes=(0, None, None, 0, None)), static_argnums=(1,)
+)
+_OVERLAP = jax.jit(_max_relative_overlap)
+_OVERLAP_BATCH = jax.jit(jax.vmap(_max_relative_overlap, in_axes=(0, None)))
+
+
 class Simulation:
     """A DEM system: particles' layout, walls, parameters, static config and time step.
 
@@ -131,17 +142,14 @@ class Simulation:
         self.walls = tuple(walls)
         self.config = config
         self.overlap_tolerance = float(overlap_tolerance)
-        self._advance = jax.jit(integrate.advance, static_argnums=(1,))
-        self._advance_batch = jax.jit(
-            jax.vmap(integrate.advance, in_axes=(0, None, None, 0, 0, None)), static_argnums=(1,)
-        )
-        self._rebuild_batch = jax.jit(jax.vmap(integrate.rebuild_lists, in_axes=(None, 0)))
-        self._refresh = jax.jit(integrate.refresh_forces, static_argnums=(1,))
-        self._refresh_batch = jax.jit(
-            jax.vmap(integrate.refresh_forces, in_axes=(0, None, None, 0, None)),
-            static_argnums=(1,),
-        )
-        self._overlap = jax.jit(_max_relative_overlap)
+        # Compiled programs are shared by all Simulations: a new Simulation of the same
+        # layout, config and walls reuses them instead of compiling again.
+        self._advance = _ADVANCE
+        self._advance_batch = _ADVANCE_BATCH
+        self._rebuild_batch = _REBUILD_BATCH
+        self._refresh = _REFRESH
+        self._refresh_batch = _REFRESH_BATCH
+        self._overlap = _OVERLAP
         self.rebuild_count = 0  # host-side list rebuilds so far (diagnostics)
         self.regrow_count = 0  # rebuilds that had to enlarge a list
 
@@ -191,51 +199,33 @@ class Simulation:
     def init_batch(self, particles_list, params_batch=None) -> DEMState:
         """Stacked states for a batch: one Particles per member (same species layout).
 
-        Lists get the capacity the most demanding member needs.
+        Member 0 allocates the lists; one batched rebuild then sizes them for the most
+        demanding member (one compilation for the whole batch).
         """
         particles_list = list(particles_list)
         ref = np.asarray(particles_list[0].species)
         for k, p in enumerate(particles_list):
             if not np.array_equal(np.asarray(p.species), ref):
                 raise ValueError(f"batch member {k} has a different species layout from member 0")
-        states = [self.init_state(p, None) for p in particles_list]
-        # Common static sizes: the largest capacity among members.
-        sizes = [
-            (
-                max(s.pair_lists[k].capacity for s in states),
-                max(s.pair_lists[k].per_cell for s in states),
+        first = self.init_state(particles_list[0])
+        size = len(particles_list)
+        stacked_p = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *particles_list)
+        states = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (size,) + a.shape), first)
+        states = eqx.tree_at(lambda s: (s.particles, s.x_build), states, (stacked_p, stacked_p.x))
+        states = self.rebuild(states, batched=True)
+        worst, where = _OVERLAP_BATCH(states, self.walls)
+        k = int(np.argmax(np.asarray(worst)))
+        if float(worst[k]) > self.overlap_tolerance:
+            i, j = (int(v) for v in np.asarray(where[k]))
+            other = f"particle {j}" if j >= 0 else f"wall {-2 - j}"
+            raise ValueError(
+                f"batch member {k}: initial overlap between particle {i} and {other} is "
+                f"{float(worst[k]):.3g} of the smaller radius; overlap_tolerance allows "
+                f"{self.overlap_tolerance:.3g}"
             )
-            for k in range(len(states[0].pair_lists))
-        ]
-        states = [
-            eqx.tree_at(
-                lambda s: s.pair_lists,
-                s,
-                tuple(
-                    grow_until_fits(_resize(pl, s.particles.x.shape[0], cap, pc), s.particles, 1.0)
-                    for pl, (cap, pc) in zip(s.pair_lists, sizes)
-                ),
-            )
-            for s in states
-        ]
-        wall_sizes = [max(s.wall_lists[k].capacity for s in states) for k in range(len(self.walls))]
-        states = [
-            eqx.tree_at(
-                lambda s: s.wall_lists,
-                s,
-                tuple(
-                    grow_wall_until_fits(
-                        resize_wall_list(wl, s.particles.x.shape[0], cap), wall, s.particles, 1.0
-                    )
-                    for wl, wall, cap in zip(s.wall_lists, self.walls, wall_sizes)
-                ),
-            )
-            for s in states
-        ]
-        stacked = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *states)
-        if params_batch is not None:
-            stacked = self._refresh_batch(params_batch, self.config, self.walls, stacked, self.dt)
-        return stacked
+        if params_batch is None:
+            params_batch = broadcast_params(self.params, size)
+        return self._refresh_batch(params_batch, self.config, self.walls, states, self.dt)
 
     def _check_overlaps(self, state):
         worst, where = self._overlap(state, self.walls)
