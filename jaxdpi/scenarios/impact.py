@@ -1,0 +1,349 @@
+"""Microscale impact tests (Liu et al. 2021, section 3.1, Fig. 4 a-d).
+
+Four test types (``ImpactSpec.target`` x ``angle_deg``):
+
+* agglomerate-wall, 90 deg and 45 deg: one agglomerate flies at the plane z = 0 (normal
+  +z, particle-wall cohesion off by default) with velocity (v_n / tan(angle), 0, -v_n);
+* agglomerate-agglomerate, 90 deg and 45 deg: agglomerate A (seed s) and B (seed
+  s + PAIR_SEED_OFFSET) fly at each other along x, A with (v_n, v_t, 0) and B with
+  (-v_n, -v_t, 0), v_t = v_n / tan(angle), so each body's normal speed is v_n (the
+  relative normal speed is 2 v_n, which for two equal bodies is the symmetric
+  counterpart of a wall impact at v_n). B starts offset in y by 2 v_t t_a so that the
+  centres line up along x when the bodies meet.
+
+The *impact speed* is always the normal component v_n (m/s), in (0, 1] for Fig. 4.
+
+Start distance. The paper starts 0.02 cm centre-wall (0.04 cm centre-centre). Without
+gravity or gas, the flight before contact is a rigid translation of a quenched
+agglomerate, so jaxdpi starts the bodies closer with the same velocity: the nearest
+surfaces are ``v_rel,n * approach_time`` apart (default approach_time = 2 us), which
+also makes every member of a batch touch at the same time.
+
+Stopping rule (documented, per batch member). Every ``check_every`` seconds the
+clusters are recomputed. A member is *settled* when, at ``settle_checks`` consecutive
+checks, (a) at least ``min_after_contact`` has passed since the nominal contact, (b)
+the bodies are apart or bound -- wall: the carrier does not touch the wall and moves
+away from it; pair: the two carriers are in different clusters and recede, or are in
+one cluster -- and (c) DF is the same as at the previous
+check (and FPF too with ``settle_on_fpf=True``: released API keep meeting and
+re-clustering long after the DF is fixed, which lowers FPF slowly; measured: at
+1 m/s DF is fixed about 40 us after contact, FPF drifts by ~0.02-0.03 over the next
+100-200 us). The batch stops when every member is settled, or at ``max_time``
+(members then report ``settled = False``).
+
+Escape rule (cost only). A lone detached API farther than ``escape_gap`` from every
+other interacting particle, receding from all of them (and, in wall tests, moving away
+from the wall) is set inactive: it keeps flying ballistically, still counts in DF/FPF
+as a released singlet, but no longer interacts or triggers neighbour-list rebuilds.
+Beyond the van der Waals cutoff (R* < 2.5 um here) no force acts on it, so this only
+drops the cost of the fast-flying fragments. ``escape_gap=0`` switches it off.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxdpi import materials as mat
+from jaxdpi import metrics
+from jaxdpi.dem import DEMConfig, DEMParams, PlaneWall, Simulation, broadcast_params, check_time_step
+from jaxdpi.dem.particles import Particles
+from jaxdpi.progress import Progress
+from jaxdpi.scenarios import _batch
+from jaxdpi.scenarios.agglomerate import AgglomerateSpec, agglomerate_particles, formation_params
+
+PAIR_SEED_OFFSET = 100_003  # seed of agglomerate B = seed of A + this
+TARGETS = ("wall", "agglomerate")
+
+
+@dataclasses.dataclass(frozen=True)
+class ImpactSpec:
+    """One impact test type and its run control (SI units).
+
+    Attributes:
+        target: 'wall' or 'agglomerate'.
+        angle_deg: angle between the velocity and the wall / tangent plane: 90 normal,
+            45 oblique; in (0, 90].
+        approach_time: time (s) from the start to the nominal first contact.
+        check_every: time (s) between stopping-rule checks.
+        settle_checks: consecutive checks the settled criteria must hold.
+        min_after_contact: shortest run after the nominal contact (s).
+        max_time: longest run (s).
+        dt: time step (s). skin: Verlet skin (m).
+        wall_cohesion: particle-wall van der Waals (paper: off).
+        link_gap: cluster contact criterion (m). cutoff: FPF cut-off diameter (m).
+        escape_gap: a lone detached API farther than this (m) from every other particle
+            and receding from all of them is frozen (see the escape rule in
+            ``_observe_fn``); 0 switches the rule off.
+        settle_on_fpf: also require a steady FPF to stop (released API keep meeting and
+            re-clustering for 100+ us after the DF is fixed, which lowers FPF slowly).
+    """
+
+    target: str = "wall"
+    angle_deg: float = 90.0
+    approach_time: float = 2e-6
+    check_every: float = 10e-6
+    settle_checks: int = 2
+    min_after_contact: float = 20e-6
+    max_time: float = 300e-6
+    dt: float = 2e-9
+    skin: float = 2e-6
+    wall_cohesion: bool = False
+    link_gap: float = metrics.LINK_GAP
+    cutoff: float = metrics.DEFAULT_CUTOFF
+    escape_gap: float = 5e-6
+    settle_on_fpf: bool = False
+
+    def __post_init__(self):
+        if self.target not in TARGETS:
+            raise ValueError(f"target must be one of {TARGETS}, got {self.target!r}")
+        if not 0 < self.angle_deg <= 90:
+            raise ValueError(f"angle_deg must be in (0, 90] degrees, got {self.angle_deg}")
+        for name in ("approach_time", "check_every", "max_time", "dt", "skin"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not self.min_after_contact >= 0:
+            raise ValueError(f"min_after_contact must be >= 0 s, got {self.min_after_contact}")
+        if int(self.settle_checks) < 1:
+            raise ValueError(f"settle_checks must be >= 1, got {self.settle_checks}")
+        metrics.check_cutoff(self.cutoff)
+
+    @property
+    def name(self) -> str:
+        return f"{self.target}_{int(round(self.angle_deg))}"
+
+    def tangential(self, v_n):
+        """Tangential speed (m/s) that goes with normal speed v_n at this angle."""
+        return 0.0 if self.angle_deg == 90 else v_n / np.tan(np.deg2rad(self.angle_deg))
+
+
+def check_speeds(speeds) -> np.ndarray:
+    """Validate normal impact speeds (m/s): finite and > 0."""
+    s = np.atleast_1d(np.asarray(speeds, dtype=float))
+    if s.size == 0 or not np.all(np.isfinite(s)) or np.any(s <= 0):
+        raise ValueError(f"speed (normal impact speed, m/s) must be finite and > 0, got {s.tolist()}")
+    return s
+
+
+# --------------------------------------------------------------------- geometry
+def _surface_extent(spec: AgglomerateSpec, api_positions, axis, sign):
+    """Largest sign * (x_axis +- r) over the agglomerate's surface (carrier at 0)."""
+    ext = np.r_[spec.carrier_radius, sign * api_positions[:, axis] + spec.sim_api_radius]
+    return float(ext.max())
+
+
+def wall_impact_particles(spec: AgglomerateSpec, imp: ImpactSpec, api_positions, v_n) -> Particles:
+    """One agglomerate above the wall z = 0, its lowest surface v_n * approach_time away."""
+    low = _surface_extent(spec, api_positions, 2, -1.0)
+    gap = v_n * imp.approach_time
+    centre = (0.0, 0.0, low + gap)
+    return agglomerate_particles(spec, api_positions, centre, (imp.tangential(v_n), 0.0, -v_n))
+
+
+def pair_impact_particles(spec: AgglomerateSpec, imp: ImpactSpec, api_a, api_b, v_n) -> Particles:
+    """Agglomerates A (at 0) and B (along +x) approaching each other (see module doc)."""
+    v_t = imp.tangential(v_n)
+    gap = 2.0 * v_n * imp.approach_time
+    sep = _surface_extent(spec, api_a, 0, 1.0) + _surface_extent(spec, api_b, 0, -1.0) + gap
+    pa = agglomerate_particles(spec, api_a, (0.0, 0.0, 0.0), (v_n, v_t, 0.0))
+    pb = agglomerate_particles(spec, api_b, (sep, 2.0 * v_t * imp.approach_time, 0.0), (-v_n, -v_t, 0.0))
+    return _concat(pa, pb)
+
+
+def _concat(pa: Particles, pb: Particles) -> Particles:
+    out = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), pa, pb)
+    return eqx.tree_at(lambda p: p.pid, out, jnp.arange(out.x.shape[0], dtype=jnp.int32))
+
+
+def carrier_indices(spec: AgglomerateSpec, imp: ImpactSpec):
+    """Indices of the carriers in an impact system."""
+    return (0,) if imp.target == "wall" else (0, spec.n_sim + 1)
+
+
+# --------------------------------------------------------------------- simulation
+@functools.lru_cache(maxsize=32)
+def _impact_simulation(spec: AgglomerateSpec, target: str, skin: float, dt: float, wall_cohesion: bool, max_speed: float) -> Simulation:
+    # Cached per layout so repeated calls (seeds, speeds, resumed sweeps) reuse the
+    # compiled programs.
+    from jaxdpi.scenarios.agglomerate import insert_api
+
+    rng = np.random.default_rng(0)
+    api = insert_api(rng, spec.n_sim, spec.carrier_radius, spec.sim_api_radius, (2e-9, 20e-9))
+    imp = ImpactSpec(target=target, skin=skin, dt=dt)
+    p = wall_impact_particles(spec, imp, api, 1.0) if target == "wall" else pair_impact_particles(spec, imp, api, api, 1.0)
+    walls = (PlaneWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), cohesive=wall_cohesion),) if target == "wall" else ()
+    return _batch.BatchSimulation(p, formation_params(), walls=walls, config=DEMConfig(skin=skin), dt=dt, max_speed=max_speed)
+
+
+class ImpactResult(NamedTuple):
+    """Per-run results of a batch, each with leading axis B = len(seeds) * len(speeds)
+    (seed-major). df, fpf: (B,). size_fraction: (B, max_size). n_clusters: (B,) int.
+    settled: (B,) bool. t_settled: (B,) s, time of the check from which the member was
+    settled (nan if never). t_end: (B,) s. steps: (B,) int. seed, speed: (B,)."""
+
+    df: np.ndarray
+    fpf: np.ndarray
+    size_fraction: np.ndarray
+    n_clusters: np.ndarray
+    settled: np.ndarray
+    t_settled: np.ndarray
+    t_end: np.ndarray
+    steps: np.ndarray
+    seed: np.ndarray
+    speed: np.ndarray
+    final_x: np.ndarray | None = None
+
+
+def _count_clusters(labels):
+    n = labels.shape[0]
+    return jnp.sum(labels == jnp.arange(n))
+
+
+@functools.lru_cache(maxsize=32)
+def _observe_fn(spec: AgglomerateSpec, imp: ImpactSpec):
+    """jit(vmap) of per-member (df, fpf, size_fraction, n_clusters, apart_or_bound, escaped).
+
+    Inactive (escaped) particles are singletons for the linking but still counted.
+    Cached per (spec, imp) so repeated runs do not recompile.
+    """
+    n_body = 1 if imp.target == "wall" else 2
+    one_body = agglomerate_particles(spec, np.zeros((spec.n_sim, 3)))
+    radius = jnp.tile(one_body.radius, n_body)
+    species = jnp.tile(one_body.species, n_body)
+    primaries = jnp.asarray(np.tile(spec.primaries(), n_body))
+    carriers = carrier_indices(spec, imp)
+    is_api = species == mat.API
+
+    def one(x, v, active):
+        labels = metrics.cluster_labels(x, radius, active, imp.link_gap)
+        d = metrics.dispersion_from_labels(labels, radius, species, primaries, None, imp.cutoff)
+        if imp.target == "wall":
+            c = carriers[0]
+            gap = x[c, 2] - radius[c]
+            apart = (gap > imp.link_gap) & (v[c, 2] > 0)
+        else:
+            a, b = carriers
+            rel = x[b] - x[a]
+            receding = jnp.dot(rel, v[b] - v[a]) > 0
+            same = d.labels[a] == d.labels[b]
+            apart = same | receding
+        # Escape rule: a lone API far from every active particle and receding from all
+        # of them (and from the wall) flies ballistically from then on; freezing it
+        # (active = False: it keeps moving but no longer interacts) changes nothing
+        # but the cost, since beyond the cohesion cutoff no force acts on it.
+        gaps = metrics.pair_gaps(x, radius)
+        dx = x[:, None, :] - x[None, :, :]
+        recede = jnp.sum(dx * (v[:, None, :] - v[None, :, :]), axis=-1) > 0
+        others = active[None, :] & ~jnp.eye(x.shape[0], dtype=bool)
+        far = jnp.all(~others | ((gaps > imp.escape_gap) & recede), axis=1)
+        lone = metrics.cluster_sizes(d.labels, species) == 1
+        escaped = active & is_api & d.detached & lone & far
+        if imp.target == "wall":
+            escaped = escaped & (v[:, 2] > 0)
+        return d.df, d.fpf, d.size_fraction, _count_clusters(d.labels), apart, escaped
+
+    return jax.jit(jax.vmap(one))
+
+
+def run_impacts(
+    spec: AgglomerateSpec,
+    imp: ImpactSpec,
+    api_a,
+    speeds,
+    params: DEMParams | None = None,
+    api_b=None,
+    progress=False,
+    keep_positions=False,
+    label=None,
+) -> ImpactResult:
+    """Run every (configuration, speed) combination of one test type in one batch.
+
+    Args:
+        spec: AgglomerateSpec. imp: ImpactSpec.
+        api_a: (S, n_sim, 3) API positions relative to the carrier (m), one per seed
+            (e.g. ``Formed.api_positions``).
+        speeds: (V,) normal impact speeds (m/s), > 0.
+        params: DEMParams (gravity removed); default the paper's Table 2.
+        api_b: (S, n_sim, 3) positions of agglomerate B (pair tests only).
+        progress: show a progress bar over the simulated time.
+        keep_positions: also return the final positions (B, N, 3).
+
+    Returns:
+        :class:`ImpactResult` with B = S * V members, seed-major.
+    """
+    speeds = check_speeds(speeds)
+    api_a = np.asarray(api_a, float)
+    if api_a.ndim == 2:
+        api_a = api_a[None]
+    if imp.target == "agglomerate":
+        if api_b is None:
+            raise ValueError("api_b (positions of the second agglomerate) is required for target='agglomerate'")
+        api_b = np.asarray(api_b, float)
+        api_b = api_b[None] if api_b.ndim == 2 else api_b
+        if api_b.shape != api_a.shape:
+            raise ValueError(f"api_b must have the shape of api_a {api_a.shape}, got {api_b.shape}")
+    params = formation_params(params)
+    members, seed_idx, speed_val = [], [], []
+    for k in range(api_a.shape[0]):
+        for v in speeds:
+            if imp.target == "wall":
+                members.append(wall_impact_particles(spec, imp, api_a[k], v))
+            else:
+                members.append(pair_impact_particles(spec, imp, api_a[k], api_b[k], v))
+            seed_idx.append(k)
+            speed_val.append(v)
+    v_rel = float(np.max(speeds)) * (2.0 if imp.target == "agglomerate" else 1.0) / np.sin(np.deg2rad(imp.angle_deg))
+    max_speed = float(np.ceil(v_rel * 10) / 10)
+    sim = _impact_simulation(spec, imp.target, float(imp.skin), float(imp.dt), bool(imp.wall_cohesion), max_speed)
+    check_time_step(imp.dt, members[0], params, max_speed)
+    b = len(members)
+    pb = broadcast_params(params, b)
+    st = _batch.init_batch(sim, members, pb)
+    observe = _observe_fn(spec, imp)
+    check_steps = max(1, int(round(imp.check_every / imp.dt)))
+    max_steps = int(np.ceil(imp.max_time / imp.dt))
+    t_contact = imp.approach_time
+    prev = None
+    streak = np.zeros(b, int)
+    t_settled = np.full(b, np.nan)
+    with Progress(max_steps * imp.dt * 1e6, label or imp.name, enabled=progress, unit="us") as bar:
+        while True:
+            st = sim.run_batch(st, check_steps, pb)
+            df, fpf, sizes, ncl, apart, escaped = (
+                np.asarray(a) for a in observe(st.particles.x, st.particles.v, st.particles.active)
+            )
+            if imp.escape_gap > 0 and np.any(escaped):
+                st = eqx.tree_at(lambda s: s.particles.active, st, st.particles.active & ~jnp.asarray(escaped))
+            t = np.asarray(st.time)
+            same = np.zeros(b, bool) if prev is None else (df == prev[0])
+            if imp.settle_on_fpf and prev is not None:
+                same = same & (fpf == prev[1])
+            ok = same & apart & (t >= t_contact + imp.min_after_contact)
+            streak = np.where(ok, streak + 1, 0)
+            newly = (streak == imp.settle_checks) & np.isnan(t_settled)
+            t_settled = np.where(newly, t - imp.settle_checks * imp.check_every, t_settled)
+            t_settled = np.where(streak == 0, np.nan, t_settled)
+            prev = (df, fpf, ncl)
+            bar.update(int(t.max() * 1e6))
+            if np.all(streak >= imp.settle_checks) or int(np.asarray(st.step).max()) >= max_steps:
+                break
+    settled = streak >= imp.settle_checks
+    return ImpactResult(
+        df=df,
+        fpf=fpf,
+        size_fraction=sizes,
+        n_clusters=ncl,
+        settled=settled,
+        t_settled=np.where(settled, t_settled, np.nan),
+        t_end=t,
+        steps=np.asarray(st.step),
+        seed=np.asarray(seed_idx),
+        speed=np.asarray(speed_val),
+        final_x=np.asarray(st.particles.x) if keep_positions else None,
+    )
