@@ -1,0 +1,62 @@
+"""XDMF sidecars so ParaView opens particle frames stored in HDF5.
+
+Frames are an (F, N, 3) position dataset plus per-particle (N,) radius and species in
+one HDF5 group. The sidecar describes each frame as a Polyvertex grid in a temporal
+collection (frame index as "time"); in ParaView apply the Glyph filter (sphere, scale
+by ``radius``) to see the particles.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def _item(h5_name, dataset, dims, number_type="Float", precision=8):
+    return (
+        f'<DataItem Dimensions="{dims}" NumberType="{number_type}" Precision="{precision}" '
+        f'Format="HDF">{h5_name}:{dataset}</DataItem>'
+    )
+
+
+def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, times=None) -> Path:
+    """Write an XDMF 3 sidecar for frames in ``h5_path`` under ``group``.
+
+    Args:
+        xdmf_path: file to write (placed next to the HDF5 file; the reference is relative).
+        h5_path: the HDF5 file holding ``group/x`` (F, N, 3), ``group/radius`` (N,) m and
+            ``group/species`` (N,).
+        group: HDF5 group path, e.g. '/points/wall_90_N1_representative/frames'.
+        n_frames, n_particles: F and N. times: optional (F,) values for the time axis.
+    """
+    xdmf_path = Path(xdmf_path)
+    h5_name = Path(h5_path).name
+    times = list(range(n_frames)) if times is None else list(times)
+    grids = []
+    for k in range(n_frames):
+        hyper = (
+            f'<DataItem ItemType="HyperSlab" Dimensions="{n_particles} 3" Type="HyperSlab">'
+            f'<DataItem Dimensions="3 3" Format="XML">{k} 0 0 1 1 1 1 {n_particles} 3</DataItem>'
+            + _item(h5_name, f"{group}/x", f"{n_frames} {n_particles} 3")
+            + "</DataItem>"
+        )
+        grids.append(
+            f'<Grid Name="frame{k}" GridType="Uniform"><Time Value="{times[k]}"/>'
+            f'<Topology TopologyType="Polyvertex" NumberOfElements="{n_particles}"/>'
+            f'<Geometry GeometryType="XYZ">{hyper}</Geometry>'
+            f'<Attribute Name="radius" AttributeType="Scalar" Center="Node">'
+            + _item(h5_name, f"{group}/radius", str(n_particles))
+            + "</Attribute>"
+            f'<Attribute Name="species" AttributeType="Scalar" Center="Node">'
+            + _item(h5_name, f"{group}/species", str(n_particles), "Int", 4)
+            + "</Attribute></Grid>"
+        )
+    text = (
+        '<?xml version="1.0" ?>\n<Xdmf Version="3.0"><Domain>'
+        '<Grid Name="frames" GridType="Collection" CollectionType="Temporal">'
+        + "".join(grids)
+        + "</Grid></Domain></Xdmf>\n"
+    )
+    tmp = xdmf_path.with_name("." + xdmf_path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(xdmf_path)
+    return xdmf_path
