@@ -1,0 +1,160 @@
+"""Paper Fig. 4: DF of microscale impacts against the normal impact speed.
+
+Usage::
+
+    python experiments/fig4_microscale.py --out fig4_out            # paper-sized sweep
+    python experiments/fig4_microscale.py --smoke --out /tmp/smoke   # tiny (tests)
+    python experiments/fig4_microscale.py --formation-check --out fc # literal vs shortened
+
+The full sweep is the paper's: 1 carrier (70 um) + 130 API (5 um), A = 1e-19 J,
+10 API configurations (seeds) per point, the four test types, normal speeds 0.2-1.0
+m/s, coarsening factors N = 1, 10, 26. It writes ``results.h5`` (resumable: rerun the
+same command after an interruption), ``fig4_df.png`` and ``table.md`` (DF/FPF mean +-
+std per point, the N = 1 vs N comparisons in units of the seed scatter, 90 vs 45 deg,
+the wall time and the machine).
+
+``--formation-check`` forms agglomerates with the paper-literal protocol (insertion
+0.001-0.5 um from the carrier, no damping, 0.7 ms) and with jaxdpi's shortened one
+and compares contact statistics and the wall-90 DF at two speeds.
+
+Recorded results: see ``table.md`` of a run and MICRO_NOTES.md (measured, with the
+command and the machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jaxdpi.io.hdf5_results import read_results
+from jaxdpi.scenarios import microscale as ms
+
+FULL = {
+    "agglomerate": {"n_api": 130, "method": "representative"},
+    "sweep": {
+        "tests": ["wall_90", "wall_45", "agglomerate_90", "agglomerate_45"],
+        "factors": [1, 10, 26],
+        "speeds": [0.2, 0.4, 0.6, 0.8, 1.0],
+        "seeds": 10,
+    },
+    "params": {"hamaker": 1e-19},
+    "impact": {},
+    "formation": {},
+    "output": {"frames": False},
+}
+
+SMOKE = {
+    "agglomerate": {"n_api": 130, "method": "representative"},
+    "sweep": {"tests": ["wall_90"], "factors": [13], "speeds": [0.2, 1.0], "seeds": 3},
+    "params": {"hamaker": 1e-19},
+    "impact": {"check_every": 5e-6, "min_after_contact": 10e-6, "max_time": 80e-6},
+    "formation": {},
+    "output": {"frames": True},
+}
+
+
+def machine() -> str:
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def table(results: dict, wall_s: float, command: str) -> str:
+    """Markdown: DF/FPF per point and speed, N = 1 vs other N, 90 vs 45 deg."""
+    pts = {k: v for k, v in results.items() if not k.startswith("_")}
+    lines = [f"Command: `{command}`  ", f"Machine: {machine()}  ", f"Wall time: {wall_s:.0f} s", ""]
+    lines += ["| point | v_n (m/s) | DF mean | DF std | FPF mean | FPF std | FPF/DF | settled |", "|---|---|---|---|---|---|---|---|"]
+    for name, d in sorted(pts.items()):
+        df, fpf = np.asarray(d["df"]), np.asarray(d["fpf"])
+        for i, v in enumerate(d["speed"]):
+            ratio = fpf[:, i].mean() / df[:, i].mean() if df[:, i].mean() > 0 else float("nan")
+            lines.append(
+                f"| {name} | {v:.2f} | {df[:, i].mean():.3f} | {df[:, i].std():.3f} | "
+                f"{fpf[:, i].mean():.3f} | {fpf[:, i].std():.3f} | {ratio:.2f} | {np.mean(d['settled'][:, i]):.2f} |"
+            )
+    lines += ["", "Coarsening: (DF_N - DF_1) / sqrt(std_1^2 + std_N^2) per speed (|z| < 1: within the scatter)", ""]
+    by = {(d["attrs"]["test"], int(d["attrs"]["factor"])): d for d in pts.values()}
+    for (test, factor), d in sorted(by.items()):
+        if factor == 1 or (test, 1) not in by:
+            continue
+        ref = by[(test, 1)]
+        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300)
+        lines.append(f"- {test} N={factor}: " + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z)))
+    lines += ["", "Angle: (DF_45 - DF_90) / sqrt(std_90^2 + std_45^2) per speed", ""]
+    for (test, factor), d in sorted(by.items()):
+        if not test.endswith("_45") or (test.replace("_45", "_90"), factor) not in by:
+            continue
+        ref = by[(test.replace("_45", "_90"), factor)]
+        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300)
+        lines.append(f"- {test.split('_')[0]} N={factor}: " + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z)))
+    return "\n".join(lines) + "\n"
+
+
+def formation_check(out: Path, seeds=(0, 1, 2), speeds=(0.5, 1.0)) -> str:
+    from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates
+    from jaxdpi.scenarios.impact import ImpactSpec, run_impacts
+
+    spec = AgglomerateSpec()
+    rows = ["| protocol | wall time (s) | landing steps | attached | API-carrier contacts | API-API contacts | mean overlap (nm) | DF at " + ", ".join(f"{v}" for v in speeds) + " m/s |", "|---|---|---|---|---|---|---|---|"]
+    for name, kw in (
+        ("shortened (2-20 nm, damped 4 us)", {}),
+        ("literal (1 nm-0.5 um, undamped)", {"insert_gap": (1e-9, 0.5e-6), "damping_rate": 0.0, "check_every": 5000, "max_landing_time": 1.5e-3}),
+    ):
+        t0 = time.perf_counter()
+        f = form_agglomerates(spec, list(seeds), **kw)
+        wall = time.perf_counter() - t0
+        r = run_impacts(spec, ImpactSpec(), f.api_positions, list(speeds))
+        df = r.df.reshape(len(seeds), len(speeds))
+        s = f.stats
+        rows.append(
+            f"| {name} | {wall:.0f} | {int(s['landing_steps'].max())} | {s['attached'].mean():.3f} | "
+            f"{s['api_carrier_contacts'].mean():.1f} | {s['api_api_contacts'].mean():.1f} | {1e9 * s['mean_overlap'].mean():.3f} | "
+            + ", ".join(f"{df[:, i].mean():.3f} +- {df[:, i].std():.3f}" for i in range(len(speeds))) + " |"
+        )
+    text = "\n".join(rows) + "\n"
+    (out / "formation_check.md").write_text(text)
+    return text
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="fig4_out")
+    ap.add_argument("--smoke", action="store_true", help="tiny sweep (used by the tests)")
+    ap.add_argument("--formation-check", action="store_true")
+    ap.add_argument("--seeds", type=int, help="override the seed count")
+    ap.add_argument("--factors", type=int, nargs="+", help="override the coarsening factors")
+    ap.add_argument("--tests", nargs="+", help="override the test types")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.formation_check:
+        print(formation_check(out))
+        return 0
+    cfg = ms.merge(SMOKE if args.smoke else FULL, {})
+    if args.seeds:
+        cfg["sweep"]["seeds"] = args.seeds
+    if args.factors:
+        cfg["sweep"]["factors"] = args.factors
+    if args.tests:
+        cfg["sweep"]["tests"] = args.tests
+    t0 = time.perf_counter()
+    summary = ms.run_sweep(cfg, out, progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+    wall = time.perf_counter() - t0
+    print(ms.summary_table(summary))
+    results = read_results(out / "results.h5")
+    from jaxdpi import plot
+
+    plot.fig4(results, out / "fig4_df.png")
+    text = table(results, wall, "python experiments/fig4_microscale.py " + " ".join(argv if argv is not None else sys.argv[1:]))
+    (out / "table.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
