@@ -27,7 +27,12 @@ import numpy as np
 from jaxdpi.dem import broadcast_params
 from jaxdpi.scenarios import _batch
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates, formation_params
-from jaxdpi.scenarios.impact import ImpactSpec, _impact_simulation, run_impacts, wall_impact_particles
+from jaxdpi.scenarios.impact import (
+    ImpactSpec,
+    _impact_simulation,
+    run_impacts,
+    wall_impact_particles,
+)
 
 
 def main(argv=None):
@@ -36,13 +41,17 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--speeds", type=int, default=5)
     args = ap.parse_args(argv)
-    print(f"device: {jax.devices()[0].platform} ({platform.processor() or platform.machine()}, {os.cpu_count()} cores)")
+    print(
+        f"device: {jax.devices()[0].platform} ({platform.processor() or platform.machine()}, {os.cpu_count()} cores)"
+    )
     spec = AgglomerateSpec()
     imp = ImpactSpec()
     params = formation_params()
     t0 = time.perf_counter()
     formed = form_agglomerates(spec, range(args.seeds))
-    print(f"formation of {args.seeds} agglomerates (batched, incl. compile): {time.perf_counter() - t0:.1f} s")
+    print(
+        f"formation of {args.seeds} agglomerates (batched, incl. compile): {time.perf_counter() - t0:.1f} s"
+    )
 
     # 1. one impact to the stopping rule
     run_impacts(spec, imp, formed.api_positions[:1], [1.0])  # compile
@@ -50,11 +59,17 @@ def main(argv=None):
     r = run_impacts(spec, imp, formed.api_positions[1:2], [1.0])
     one_s = time.perf_counter() - t0
     steps = int(r.steps[0])
-    print(f"one impact: {steps} steps ({steps * imp.dt * 1e6:.0f} us) in {one_s:.2f} s, DF {r.df[0]:.3f}")
+    print(
+        f"one impact: {steps} steps ({steps * imp.dt * 1e6:.0f} us) in {one_s:.2f} s, DF {r.df[0]:.3f}"
+    )
 
     # 2. batched vs one by one, fixed steps
     speeds = np.linspace(1.0 / args.speeds, 1.0, args.speeds)
-    members = [wall_impact_particles(spec, imp, formed.api_positions[k], v) for k in range(args.seeds) for v in speeds]
+    members = [
+        wall_impact_particles(spec, imp, formed.api_positions[k], v)
+        for k in range(args.seeds)
+        for v in speeds
+    ]
     b = len(members)
     sim = _impact_simulation(spec, "wall", imp.skin, imp.dt, False, 1.0)
     pb = broadcast_params(params, b)
@@ -72,12 +87,16 @@ def main(argv=None):
     n = members[0].x.shape[0]
     batched_rate = b * args.steps / batched_s
     serial_rate = b * args.steps / serial_s
-    print(f"{b} impacts x {args.steps} steps: batched {batched_s:.2f} s ({batched_rate:.0f} member-steps/s), "
-          f"one by one {serial_s:.2f} s ({serial_rate:.0f} steps/s); speed-up {serial_s / batched_s:.2f}x")
+    print(
+        f"{b} impacts x {args.steps} steps: batched {batched_s:.2f} s ({batched_rate:.0f} member-steps/s), "
+        f"one by one {serial_s:.2f} s ({serial_rate:.0f} steps/s); speed-up {serial_s / batched_s:.2f}x"
+    )
     literal_steps = 750_000
     derived = 50 * literal_steps / batched_rate
-    print(f"derived: 50 impacts x {literal_steps} steps (authors' protocol) at the batched rate: {derived / 60:.1f} min "
-          "(LIGGGHTS anchor: 4-5 min on 2 cores)")
+    print(
+        f"derived: 50 impacts x {literal_steps} steps (authors' protocol) at the batched rate: {derived / 60:.1f} min "
+        "(LIGGGHTS anchor: 4-5 min on 2 cores)"
+    )
     print(f"RESULT impact_wall_s={one_s:.3f}")
     print(f"RESULT impact_steps={steps}")
     print(f"RESULT impact_steps_per_s={steps / one_s:.1f}")

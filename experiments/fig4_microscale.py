@@ -67,7 +67,10 @@ def table(results: dict, wall_s: float, command: str) -> str:
     """Markdown: DF/FPF per point and speed, N = 1 vs other N, 90 vs 45 deg."""
     pts = {k: v for k, v in results.items() if not k.startswith("_")}
     lines = [f"Command: `{command}`  ", f"Machine: {machine()}  ", f"Wall time: {wall_s:.0f} s", ""]
-    lines += ["| point | v_n (m/s) | DF mean | DF std | FPF mean | FPF std | FPF/DF | settled |", "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "| point | v_n (m/s) | DF mean | DF std | FPF mean | FPF std | FPF/DF | settled |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for name, d in sorted(pts.items()):
         df, fpf = np.asarray(d["df"]), np.asarray(d["fpf"])
         for i, v in enumerate(d["speed"]):
@@ -76,21 +79,35 @@ def table(results: dict, wall_s: float, command: str) -> str:
                 f"| {name} | {v:.2f} | {df[:, i].mean():.3f} | {df[:, i].std():.3f} | "
                 f"{fpf[:, i].mean():.3f} | {fpf[:, i].std():.3f} | {ratio:.2f} | {np.mean(d['settled'][:, i]):.2f} |"
             )
-    lines += ["", "Coarsening: (DF_N - DF_1) / sqrt(std_1^2 + std_N^2) per speed (|z| < 1: within the scatter)", ""]
+    lines += [
+        "",
+        "Coarsening: (DF_N - DF_1) / sqrt(std_1^2 + std_N^2) per speed (|z| < 1: within the scatter)",
+        "",
+    ]
     by = {(d["attrs"]["test"], int(d["attrs"]["factor"])): d for d in pts.values()}
     for (test, factor), d in sorted(by.items()):
         if factor == 1 or (test, 1) not in by:
             continue
         ref = by[(test, 1)]
-        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300)
-        lines.append(f"- {test} N={factor}: " + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z)))
+        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(
+            d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300
+        )
+        lines.append(
+            f"- {test} N={factor}: "
+            + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z, strict=True))
+        )
     lines += ["", "Angle: (DF_45 - DF_90) / sqrt(std_90^2 + std_45^2) per speed", ""]
     for (test, factor), d in sorted(by.items()):
         if not test.endswith("_45") or (test.replace("_45", "_90"), factor) not in by:
             continue
         ref = by[(test.replace("_45", "_90"), factor)]
-        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300)
-        lines.append(f"- {test.split('_')[0]} N={factor}: " + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z)))
+        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(
+            d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300
+        )
+        lines.append(
+            f"- {test.split('_')[0]} N={factor}: "
+            + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z, strict=True))
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -99,10 +116,23 @@ def formation_check(out: Path, seeds=(0, 1, 2), speeds=(0.5, 1.0)) -> str:
     from jaxdpi.scenarios.impact import ImpactSpec, run_impacts
 
     spec = AgglomerateSpec()
-    rows = ["| protocol | wall time (s) | landing steps | attached | API-carrier contacts | API-API contacts | mean overlap (nm) | DF at " + ", ".join(f"{v}" for v in speeds) + " m/s |", "|---|---|---|---|---|---|---|---|"]
+    rows = [
+        "| protocol | wall time (s) | landing steps | attached | API-carrier contacts | API-API contacts | mean overlap (nm) | DF at "
+        + ", ".join(f"{v}" for v in speeds)
+        + " m/s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for name, kw in (
         ("shortened (2-20 nm, damped 4 us)", {}),
-        ("literal (1 nm-0.5 um, undamped)", {"insert_gap": (1e-9, 0.5e-6), "damping_rate": 0.0, "check_every": 5000, "max_landing_time": 1.5e-3}),
+        (
+            "literal (1 nm-0.5 um, undamped)",
+            {
+                "insert_gap": (1e-9, 0.5e-6),
+                "damping_rate": 0.0,
+                "check_every": 5000,
+                "max_landing_time": 1.5e-3,
+            },
+        ),
     ):
         t0 = time.perf_counter()
         f = form_agglomerates(spec, list(seeds), **kw)
@@ -113,7 +143,10 @@ def formation_check(out: Path, seeds=(0, 1, 2), speeds=(0.5, 1.0)) -> str:
         rows.append(
             f"| {name} | {wall:.0f} | {int(s['landing_steps'].max())} | {s['attached'].mean():.3f} | "
             f"{s['api_carrier_contacts'].mean():.1f} | {s['api_api_contacts'].mean():.1f} | {1e9 * s['mean_overlap'].mean():.3f} | "
-            + ", ".join(f"{df[:, i].mean():.3f} +- {df[:, i].std():.3f}" for i in range(len(speeds))) + " |"
+            + ", ".join(
+                f"{df[:, i].mean():.3f} +- {df[:, i].std():.3f}" for i in range(len(speeds))
+            )
+            + " |"
         )
     text = "\n".join(rows) + "\n"
     (out / "formation_check.md").write_text(text)
@@ -121,7 +154,9 @@ def formation_check(out: Path, seeds=(0, 1, 2), speeds=(0.5, 1.0)) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--out", default="fig4_out")
     ap.add_argument("--smoke", action="store_true", help="tiny sweep (used by the tests)")
     ap.add_argument("--formation-check", action="store_true")
@@ -143,14 +178,21 @@ def main(argv=None) -> int:
     if args.tests:
         cfg["sweep"]["tests"] = args.tests
     t0 = time.perf_counter()
-    summary = ms.run_sweep(cfg, out, progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+    summary = ms.run_sweep(
+        cfg, out, progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr)
+    )
     wall = time.perf_counter() - t0
     print(ms.summary_table(summary))
     results = read_results(out / "results.h5")
     from jaxdpi import plot
 
     plot.fig4(results, out / "fig4_df.png")
-    text = table(results, wall, "python experiments/fig4_microscale.py " + " ".join(argv if argv is not None else sys.argv[1:]))
+    text = table(
+        results,
+        wall,
+        "python experiments/fig4_microscale.py "
+        + " ".join(argv if argv is not None else sys.argv[1:]),
+    )
     (out / "table.md").write_text(text)
     print(text)
     return 0

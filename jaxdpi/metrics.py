@@ -42,7 +42,9 @@ def check_cutoff(cutoff) -> float:
     """Validate the FPF cut-off diameter (m) on the host; returns it as float."""
     value = float(cutoff)
     if not value > 0 or value != value or value == float("inf"):
-        raise ValueError(f"cutoff (FPF volume-equivalent diameter, m) must be a finite number > 0, got {cutoff}")
+        raise ValueError(
+            f"cutoff (FPF volume-equivalent diameter, m) must be a finite number > 0, got {cutoff}"
+        )
     return value
 
 
@@ -171,7 +173,9 @@ class Dispersion(NamedTuple):
 
 
 @functools.partial(jax.jit, static_argnames=("max_size",))
-def dispersion_from_labels(labels, radius, species, primaries, active=None, cutoff=DEFAULT_CUTOFF, max_size=16):
+def dispersion_from_labels(
+    labels, radius, species, primaries, active=None, cutoff=DEFAULT_CUTOFF, max_size=16
+):
     """DF, FPF and released-cluster sizes from cluster labels.
 
     Args:
@@ -195,14 +199,18 @@ def dispersion_from_labels(labels, radius, species, primaries, active=None, cuto
     carriers_in = jax.ops.segment_sum(is_carrier.astype(jnp.int32), labels, num_segments=n)
     detached = is_api & (carriers_in[labels] == 0)
     w = jnp.where(is_api, primaries, 0.0)
-    volume = jax.ops.segment_sum(jnp.where(is_api, (2.0 * radius) ** 3, 0.0), labels, num_segments=n)
+    volume = jax.ops.segment_sum(
+        jnp.where(is_api, (2.0 * radius) ** 3, 0.0), labels, num_segments=n
+    )
     members = jax.ops.segment_sum(is_api.astype(jnp.int32), labels, num_segments=n)
     d_eq = jnp.cbrt(volume[labels])
     fine = detached & (d_eq <= cutoff * (1.0 + _CUTOFF_SLACK))
     total = jnp.sum(w)
     safe_total = jnp.where(total > 0, total, 1.0)
     size = jnp.clip(members[labels], 1, max_size) - 1
-    size_fraction = jax.ops.segment_sum(jnp.where(detached, w, 0.0), size, num_segments=max_size) / safe_total
+    size_fraction = (
+        jax.ops.segment_sum(jnp.where(detached, w, 0.0), size, num_segments=max_size) / safe_total
+    )
     return Dispersion(
         df=jnp.sum(jnp.where(detached, w, 0.0)) / safe_total,
         fpf=jnp.sum(jnp.where(fine, w, 0.0)) / safe_total,
@@ -215,7 +223,16 @@ def dispersion_from_labels(labels, radius, species, primaries, active=None, cuto
 
 
 @functools.partial(jax.jit, static_argnames=("max_size",))
-def dispersion(x, radius, species, primaries, active=None, cutoff=DEFAULT_CUTOFF, link_gap=LINK_GAP, max_size=16):
+def dispersion(
+    x,
+    radius,
+    species,
+    primaries,
+    active=None,
+    cutoff=DEFAULT_CUTOFF,
+    link_gap=LINK_GAP,
+    max_size=16,
+):
     """DF, FPF and released-cluster sizes of a configuration (dense labelling).
 
     Args:

@@ -30,7 +30,9 @@ def test_monolayer_that_cannot_fit_is_an_error():
     ag.check_monolayer(ag.AgglomerateSpec(n_api=130))
     # below the hexagonal bound but beyond random packing: insertion reports it
     with pytest.raises(ValueError, match="random insertion"):
-        ag.insert_api(np.random.default_rng(0), int(0.9 * cap), 35e-6, 2.5e-6, (2e-9, 2e-8), max_tries=20_000)
+        ag.insert_api(
+            np.random.default_rng(0), int(0.9 * cap), 35e-6, 2.5e-6, (2e-9, 2e-8), max_tries=20_000
+        )
 
 
 def test_insertion_is_seeded_non_overlapping_and_in_the_shell():
@@ -73,12 +75,16 @@ def test_formation_attaches_every_api_and_is_deterministic():
 def test_formation_that_cannot_land_raises():
     spec = ag.AgglomerateSpec(factor=13)
     with pytest.raises(RuntimeError, match="loose"):
-        ag.form_agglomerates(spec, [0, 1, 2], insert_gap=(0.4e-6, 0.5e-6), max_landing_time=4e-6, check_every=500)
+        ag.form_agglomerates(
+            spec, [0, 1, 2], insert_gap=(0.4e-6, 0.5e-6), max_landing_time=4e-6, check_every=500
+        )
 
 
 def test_positions_file_round_trip(tmp_path):
     spec = ag.AgglomerateSpec(factor=13)
-    api = ag.insert_api(np.random.default_rng(1), spec.n_sim, spec.carrier_radius, spec.sim_api_radius, (0.0, 0.0))
+    api = ag.insert_api(
+        np.random.default_rng(1), spec.n_sim, spec.carrier_radius, spec.sim_api_radius, (0.0, 0.0)
+    )
     centre = np.array([1e-3, 2e-3, 3e-3])
     x = np.vstack([centre, api * (1 - 1e-9) + centre])
     species = np.r_[0, np.ones(spec.n_sim, int)]

@@ -13,7 +13,12 @@ from jaxdpi.io.xdmf_particles import write_xdmf
 
 
 def point_data(rng, s=2, v=3):
-    return {"seed": np.arange(s), "speed": np.linspace(0.2, 1, v), "df": rng.uniform(size=(s, v)), "fpf": rng.uniform(size=(s, v))}
+    return {
+        "seed": np.arange(s),
+        "speed": np.linspace(0.2, 1, v),
+        "df": rng.uniform(size=(s, v)),
+        "fpf": rng.uniform(size=(s, v)),
+    }
 
 
 def test_round_trip_and_resume_list(tmp_path):

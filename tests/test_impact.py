@@ -50,7 +50,9 @@ def test_higher_hamaker_lower_df(formed, wall_runs):
 
 def test_no_cohesion_every_api_leaves(formed):
     imp = im.ImpactSpec(**QUICK)
-    r = im.run_impacts(SPEC, imp, formed.api_positions, [0.2, 1.0], params=DEMParams.create(hamaker=0.0))
+    r = im.run_impacts(
+        SPEC, imp, formed.api_positions, [0.2, 1.0], params=DEMParams.create(hamaker=0.0)
+    )
     assert np.all(r.df == 1.0)
 
 
@@ -60,7 +62,9 @@ def test_pair_impact_oblique_runs_and_releases():
     a = ag.form_agglomerates(spec, [0])
     b = ag.form_agglomerates(spec, [0 + im.PAIR_SEED_OFFSET])
     imp = im.ImpactSpec(target="agglomerate", angle_deg=45, **QUICK)
-    r = im.run_impacts(spec, imp, a.api_positions, [1.0], api_b=b.api_positions, keep_positions=True)
+    r = im.run_impacts(
+        spec, imp, a.api_positions, [1.0], api_b=b.api_positions, keep_positions=True
+    )
     assert 0 <= r.fpf[0] <= r.df[0] <= 1
     x = r.final_x[0]
     # the carriers bounced apart (or stuck): they are no longer approaching

@@ -32,7 +32,7 @@ def scipy_labels(x, radius, link_gap=metrics.LINK_GAP):
 def same_partition(a, b):
     a, b = np.asarray(a), np.asarray(b)
     # a bijection between labels: each a-class maps to one b-class and vice versa
-    pairs = set(zip(a.tolist(), b.tolist()))
+    pairs = set(zip(a.tolist(), b.tolist(), strict=True))
     return len(pairs) == len(set(a.tolist())) == len(set(b.tolist()))
 
 
@@ -70,7 +70,9 @@ def test_edge_labels_match_dense():
     ii = np.r_[ii, np.full(pad, n)]
     jj = np.r_[jj, np.full(pad, n)]
     linked = np.r_[linked, np.ones(pad, bool)]
-    lab = metrics.cluster_labels_from_edges(jnp.asarray(ii), jnp.asarray(jj), jnp.asarray(linked), n)
+    lab = metrics.cluster_labels_from_edges(
+        jnp.asarray(ii), jnp.asarray(jj), jnp.asarray(linked), n
+    )
     assert same_partition(lab, scipy_labels(x, r))
 
 
@@ -131,11 +133,15 @@ def test_dispersion_batched_and_inactive():
     rng = np.random.default_rng(6)
     xs, r, s, w = agglomerate_like(rng)
     batch = jnp.stack([jnp.asarray(xs), jnp.asarray(xs * 1.0)])
-    out = jax.vmap(lambda x: metrics.dispersion(x, jnp.asarray(r), jnp.asarray(s), jnp.asarray(w)))(batch)
+    out = jax.vmap(lambda x: metrics.dispersion(x, jnp.asarray(r), jnp.asarray(s), jnp.asarray(w)))(
+        batch
+    )
     assert out.df.shape == (2,)
     active = np.ones(len(xs), bool)
     active[1] = False  # a detached one removed from the counts
-    out2 = metrics.dispersion(jnp.asarray(xs), jnp.asarray(r), jnp.asarray(s), jnp.asarray(w), jnp.asarray(active))
+    out2 = metrics.dispersion(
+        jnp.asarray(xs), jnp.asarray(r), jnp.asarray(s), jnp.asarray(w), jnp.asarray(active)
+    )
     df, _ = reference_dispersion(xs[active], r[active], s[active], w[active], 5e-6)
     assert float(out2.df) == pytest.approx(df)
 
@@ -154,8 +160,11 @@ def test_smooth_df_converges_to_df():
     r, s, w = np.r_[r, R_A], np.r_[s, 1], np.r_[w, 1.0]
     args = [jnp.asarray(a) for a in (x, r, s, w)]
     df = float(metrics.dispersion(*args).df)
-    errors = [abs(float(metrics.smooth_df(*args, sharpness=k, hops=3)) - df) for k in (1e7, 1e8, 1e9, 1e10, 1e11)]
-    assert all(b < a for a, b in zip(errors, errors[1:]))
+    errors = [
+        abs(float(metrics.smooth_df(*args, sharpness=k, hops=3)) - df)
+        for k in (1e7, 1e8, 1e9, 1e10, 1e11)
+    ]
+    assert all(b < a for a, b in zip(errors, errors[1:], strict=False))
     assert errors[-1] < 1e-6
     # one hop treats the API on an API as detached: its limit is off by that API
     one_hop = float(metrics.smooth_df(*args, sharpness=1e11, hops=1))

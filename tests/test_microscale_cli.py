@@ -55,7 +55,9 @@ def test_run_writes_results_and_resumes(tmp_path, capsys):
         assert "config_toml" in f.attrs
     assert (out / "fig4_df.png").stat().st_size > 0
     mtime = os.path.getmtime(out / "results.h5")
-    assert main(["microscale", "--config", cfg, "--out", str(out), "--no-progress", "--no-plot"]) == 0
+    assert (
+        main(["microscale", "--config", cfg, "--out", str(out), "--no-progress", "--no-plot"]) == 0
+    )
     assert "skipped" in capsys.readouterr().err
     assert os.path.getmtime(out / "results.h5") == mtime  # nothing rewritten
 
@@ -63,9 +65,9 @@ def test_run_writes_results_and_resumes(tmp_path, capsys):
 @pytest.mark.parametrize(
     "extra,word",
     [
-        ('[sweep]\nspeeds = [0.5, 0.0]\n', "speed"),
-        ('[sweep]\nfactors = [3]\n', "coarsening factor"),
-        ('[impact]\ncutoff = -5e-6\n', "cutoff"),
+        ("[sweep]\nspeeds = [0.5, 0.0]\n", "speed"),
+        ("[sweep]\nfactors = [3]\n", "coarsening factor"),
+        ("[impact]\ncutoff = -5e-6\n", "cutoff"),
         ('[sweep]\ntests = ["floor"]\n', "sweep.tests"),
     ],
 )
@@ -81,7 +83,9 @@ def test_unwritable_output_folder(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     cfg = write(tmp_path, TINY)
-    assert main(["microscale", "--config", cfg, "--out", str(blocker / "sub"), "--no-progress"]) == 2
+    assert (
+        main(["microscale", "--config", cfg, "--out", str(blocker / "sub"), "--no-progress"]) == 2
+    )
     assert "output folder" in capsys.readouterr().err
 
 

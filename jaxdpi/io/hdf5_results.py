@@ -56,7 +56,9 @@ def check_writable(folder) -> Path:
         os.close(fd)
         os.remove(probe)
     except OSError as exc:
-        raise ValueError(f"output folder {str(folder)!r} cannot be written: {exc.strerror or exc}") from None
+        raise ValueError(
+            f"output folder {str(folder)!r} cannot be written: {exc.strerror or exc}"
+        ) from None
     return folder
 
 
@@ -86,7 +88,9 @@ class ResultsFile:
 
     # ------------------------------------------------------------------ writing
     def _atomic(self, write, copy=True):
-        fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(
+            dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp"
+        )
         os.close(fd)
         try:
             if copy and self.path.exists():
@@ -107,7 +111,7 @@ class ResultsFile:
 
         f.attrs["schema"] = SCHEMA
         f.attrs["jaxdpi_version"] = __version__
-        f.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
         f.attrs["config_toml"] = self.config_toml
         f.attrs["config_hash"] = self.hash
         g = f.create_group("params")

@@ -46,7 +46,7 @@ def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, 
             f'<Attribute Name="radius" AttributeType="Scalar" Center="Node">'
             + _item(h5_name, f"{group}/radius", str(n_particles))
             + "</Attribute>"
-            f'<Attribute Name="species" AttributeType="Scalar" Center="Node">'
+            '<Attribute Name="species" AttributeType="Scalar" Center="Node">'
             + _item(h5_name, f"{group}/species", str(n_particles), "Int", 4)
             + "</Attribute></Grid>"
         )

@@ -32,16 +32,29 @@ def _resize_stacked(pl, n, capacity, per_cell):
     """
     b = pl.i.shape[0]
     one = _empty(
-        n, np.asarray(pl.query[0]), np.asarray(pl.target[0]), capacity=capacity, half=pl.half,
-        method=pl.method, cell_size=pl.cell_size, per_cell=per_cell, reach=pl.reach,
-        skin=pl.skin, name=pl.name, species_i=pl.species_i, species_j=pl.species_j,
+        n,
+        np.asarray(pl.query[0]),
+        np.asarray(pl.target[0]),
+        capacity=capacity,
+        half=pl.half,
+        method=pl.method,
+        cell_size=pl.cell_size,
+        per_cell=per_cell,
+        reach=pl.reach,
+        skin=pl.skin,
+        name=pl.name,
+        species_i=pl.species_i,
+        species_j=pl.species_j,
     )
     big = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (b,) + a.shape), one)
     keep = min(capacity, pl.capacity)
     return eqx.tree_at(
         lambda p: (p.i, p.j, p.xi, p.roll),
         big,
-        tuple(getattr(big, f).at[:, :keep].set(getattr(pl, f)[:, :keep]) for f in ("i", "j", "xi", "roll")),
+        tuple(
+            getattr(big, f).at[:, :keep].set(getattr(pl, f)[:, :keep])
+            for f in ("i", "j", "xi", "roll")
+        ),
     )
 
 
@@ -61,13 +74,17 @@ class BatchSimulation(Simulation):
             while bool(np.any(np.asarray(overflowed(built)))):
                 cap = int(np.ceil(int(np.max(np.asarray(built.count))) * HEADROOM)) + 32
                 occ = int(np.max(np.asarray(built.max_occupancy)))
-                per_cell = max(pl.per_cell, int(np.ceil(occ * HEADROOM)) + 1) if pl.method == "cell" else 1
+                per_cell = (
+                    max(pl.per_cell, int(np.ceil(occ * HEADROOM)) + 1) if pl.method == "cell" else 1
+                )
                 pl = _resize_stacked(pl, n, max(cap, pl.capacity), per_cell)
                 built = _build_batch(pl, state.particles)
             lists.append(pl)
         state = eqx.tree_at(lambda s: s.pair_lists, state, tuple(lists))
         # wall lists are sized to hold every particle by init_batch: they cannot overflow
-        return self._rebuild_batch(self.walls, eqx.tree_at(lambda s: s.overflow, state, jnp.zeros_like(state.overflow)))
+        return self._rebuild_batch(
+            self.walls, eqx.tree_at(lambda s: s.overflow, state, jnp.zeros_like(state.overflow))
+        )
 
 
 def stack(trees):
@@ -104,7 +121,9 @@ def init_batch(sim: Simulation, particles_list, params_batch):
         lists.append(_resize(pl, n, max(cap, 8), pl.per_cell))
     walls = tuple(resize_wall_list(wl, n, n) for wl in s0.wall_lists)
     s0 = eqx.tree_at(lambda s: (s.pair_lists, s.wall_lists), s0, (tuple(lists), walls))
-    states = stack([eqx.tree_at(lambda s: (s.particles, s.x_build), s0, (p, p.x)) for p in particles_list])
+    states = stack(
+        [eqx.tree_at(lambda s: (s.particles, s.x_build), s0, (p, p.x)) for p in particles_list]
+    )
     states = sim.rebuild(states, batched=True)
     worst, where = _overlap_batch(states, sim.walls)
     worst = np.asarray(worst)
@@ -131,7 +150,11 @@ def _damped_scan(params, config, geometry, state, n_steps: int, dt, rate):
         s, stale = carry
         stale = stale | integrate.needs_rebuild(config, s, dt)
         s = integrate.verlet_step(params, config, geometry, s, dt)
-        p = eqx.tree_at(lambda q: (q.v, q.omega), s.particles, (s.particles.v * factor, s.particles.omega * factor))
+        p = eqx.tree_at(
+            lambda q: (q.v, q.omega),
+            s.particles,
+            (s.particles.v * factor, s.particles.omega * factor),
+        )
         return (eqx.tree_at(lambda q: q.particles, s, p), stale), None
 
     (state, stale), _ = jax.lax.scan(body, (state, jnp.zeros((), bool)), None, length=n_steps)
@@ -151,8 +174,12 @@ def damped_run_batch(sim: Simulation, states, params_batch, n_steps: int, rate):
     b = np.asarray(states.step).shape[0]
     rate = jnp.broadcast_to(jnp.asarray(rate, jnp.float64), (b,))
     states = sim._refresh_batch(params_batch, sim.config, sim.walls, states, sim.dt)
-    out, stale = _damped_batch(params_batch, sim.config, sim.walls, states, int(n_steps), sim.dt, rate)
+    out, stale = _damped_batch(
+        params_batch, sim.config, sim.walls, states, int(n_steps), sim.dt, rate
+    )
     if bool(np.any(np.asarray(stale))):
-        raise RuntimeError("damped relaxation moved a particle by more than skin/2; increase DEMConfig.skin")
+        raise RuntimeError(
+            "damped relaxation moved a particle by more than skin/2; increase DEMConfig.skin"
+        )
     sim.check_finite(out)
     return out

@@ -50,7 +50,14 @@ import numpy as np
 from jaxdpi import materials as mat
 from jaxdpi import metrics
 from jaxdpi.coarse import check_coarsening_factor
-from jaxdpi.dem import DEMConfig, DEMParams, Simulation, broadcast_params, check_time_step, make_particles
+from jaxdpi.dem import (
+    DEMConfig,
+    DEMParams,
+    Simulation,
+    broadcast_params,
+    check_time_step,
+    make_particles,
+)
 from jaxdpi.scenarios import _batch
 
 # Densest packing of equal circles in a plane (hexagonal), an upper bound for a monolayer.
@@ -114,7 +121,13 @@ class AgglomerateSpec:
         return np.r_[1.0, np.full(self.n_sim, float(self.factor))]
 
 
-def api_count(mass_fraction, carrier_diameter=70e-6, api_diameter=5e-6, density_carrier=1520.0, density_api=1520.0) -> int:
+def api_count(
+    mass_fraction,
+    carrier_diameter=70e-6,
+    api_diameter=5e-6,
+    density_carrier=1520.0,
+    density_api=1520.0,
+) -> int:
     """API primaries per carrier for an API mass fraction m_API / (m_API + m_carrier).
 
     0.045 gives 129 for 5 um API on a 70 um carrier (paper: "around 130") and 2021 for
@@ -188,7 +201,9 @@ def insert_api(rng, n, carrier_radius, api_radius, gap_range, max_tries=200_000)
     return placed
 
 
-def agglomerate_particles(spec: AgglomerateSpec, api_positions, centre=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0)):
+def agglomerate_particles(
+    spec: AgglomerateSpec, api_positions, centre=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0)
+):
     """Particles of one agglomerate: carrier (index 0) at ``centre``, then the API.
 
     Args:
@@ -197,7 +212,9 @@ def agglomerate_particles(spec: AgglomerateSpec, api_positions, centre=(0.0, 0.0
     """
     api_positions = np.asarray(api_positions, float)
     if api_positions.shape != (spec.n_sim, 3):
-        raise ValueError(f"api_positions must have shape ({spec.n_sim}, 3), got {api_positions.shape}")
+        raise ValueError(
+            f"api_positions must have shape ({spec.n_sim}, 3), got {api_positions.shape}"
+        )
     x = np.vstack([np.zeros((1, 3)), api_positions]) + np.asarray(centre, float)
     n = spec.n_sim + 1
     return make_particles(
@@ -269,7 +286,16 @@ def separation_work(params: DEMParams, spec: AgglomerateSpec) -> float:
 @functools.lru_cache(maxsize=16)
 def _formation_simulation(spec: AgglomerateSpec, config: DEMConfig, dt: float) -> Simulation:
     # Cached so repeated formations of one layout reuse the compiled programs.
-    dummy = agglomerate_particles(spec, insert_api(np.random.default_rng(0), spec.n_sim, spec.carrier_radius, spec.sim_api_radius, (2e-9, 20e-9)))
+    dummy = agglomerate_particles(
+        spec,
+        insert_api(
+            np.random.default_rng(0),
+            spec.n_sim,
+            spec.carrier_radius,
+            spec.sim_api_radius,
+            (2e-9, 20e-9),
+        ),
+    )
     return _batch.BatchSimulation(dummy, formation_params(), config=config, dt=dt, max_speed=0.1)
 
 
@@ -277,7 +303,9 @@ def _formation_simulation(spec: AgglomerateSpec, config: DEMConfig, dt: float) -
 def _loose_fraction_fn(spec: AgglomerateSpec):
     # jit(vmap) over configurations (B, N, 3) -> (B,) fraction of API not attached.
     p = agglomerate_particles(spec, np.zeros((spec.n_sim, 3)))
-    return jax.jit(jax.vmap(lambda x: metrics.dispersion(x, p.radius, p.species, jnp.ones_like(p.radius)).df))
+    return jax.jit(
+        jax.vmap(lambda x: metrics.dispersion(x, p.radius, p.species, jnp.ones_like(p.radius)).df)
+    )
 
 
 def form_agglomerates(
@@ -314,7 +342,16 @@ def form_agglomerates(
     check_monolayer(spec)
     params = formation_params(params)
     config = DEMConfig() if config is None else config
-    pos = [insert_api(np.random.default_rng(int(s)), spec.n_sim, spec.carrier_radius, spec.sim_api_radius, insert_gap) for s in seeds]
+    pos = [
+        insert_api(
+            np.random.default_rng(int(s)),
+            spec.n_sim,
+            spec.carrier_radius,
+            spec.sim_api_radius,
+            insert_gap,
+        )
+        for s in seeds
+    ]
     plist = [agglomerate_particles(spec, p) for p in pos]
     sim = _formation_simulation(spec, config, float(dt))
     check_time_step(float(dt), plist[0], params, 0.1)
@@ -370,7 +407,9 @@ def form_agglomerates(
 
 
 # ---------------------------------------------------------------------- given positions
-def agglomerate_from_positions(spec: AgglomerateSpec, api_positions, carrier_centre=(0.0, 0.0, 0.0)) -> Formed:
+def agglomerate_from_positions(
+    spec: AgglomerateSpec, api_positions, carrier_centre=(0.0, 0.0, 0.0)
+) -> Formed:
     """Agglomerates from given API positions, skipping formation.
 
     Args:
@@ -385,7 +424,9 @@ def agglomerate_from_positions(spec: AgglomerateSpec, api_positions, carrier_cen
     if pos.ndim == 2:
         pos = pos[None]
     if pos.ndim != 3 or pos.shape[1:] != (spec.n_sim, 3):
-        raise ValueError(f"api_positions must have shape (B, {spec.n_sim}, 3) or ({spec.n_sim}, 3), got {np.shape(api_positions)}")
+        raise ValueError(
+            f"api_positions must have shape (B, {spec.n_sim}, 3) or ({spec.n_sim}, 3), got {np.shape(api_positions)}"
+        )
     if not np.all(np.isfinite(pos)):
         raise ValueError("api_positions must be finite")
     pos = pos - np.asarray(carrier_centre, float)
@@ -427,7 +468,9 @@ def read_positions(path, units="m"):
     else:
         data = np.loadtxt(path, comments="#", ndmin=2)
         if data.shape[1] not in (3, 4):
-            raise ValueError(f"{path}: expected 3 or 4 columns (x y z [species]), got {data.shape[1]}")
+            raise ValueError(
+                f"{path}: expected 3 or 4 columns (x y z [species]), got {data.shape[1]}"
+            )
         xyz = data[:, :3]
         is_carrier = data[:, 3] == mat.CARRIER if data.shape[1] == 4 else np.zeros(len(data), bool)
     xyz = xyz * scale
@@ -439,5 +482,8 @@ def write_xyz(path, x, species, comment="jaxdpi agglomerate (m)"):
     x = np.asarray(x, float)
     species = np.asarray(species)
     lines = [str(len(x)), comment]
-    lines += [f"{'C' if s == mat.CARRIER else 'A'} {p[0]:.12e} {p[1]:.12e} {p[2]:.12e}" for s, p in zip(species, x)]
+    lines += [
+        f"{'C' if s == mat.CARRIER else 'A'} {p[0]:.12e} {p[1]:.12e} {p[2]:.12e}"
+        for s, p in zip(species, x, strict=True)
+    ]
     Path(path).write_text("\n".join(lines) + "\n")

@@ -52,7 +52,14 @@ import numpy as np
 
 from jaxdpi import materials as mat
 from jaxdpi import metrics
-from jaxdpi.dem import DEMConfig, DEMParams, PlaneWall, Simulation, broadcast_params, check_time_step
+from jaxdpi.dem import (
+    DEMConfig,
+    DEMParams,
+    PlaneWall,
+    Simulation,
+    broadcast_params,
+    check_time_step,
+)
 from jaxdpi.dem.particles import Particles
 from jaxdpi.progress import Progress
 from jaxdpi.scenarios import _batch
@@ -127,7 +134,9 @@ def check_speeds(speeds) -> np.ndarray:
     """Validate normal impact speeds (m/s): finite and > 0."""
     s = np.atleast_1d(np.asarray(speeds, dtype=float))
     if s.size == 0 or not np.all(np.isfinite(s)) or np.any(s <= 0):
-        raise ValueError(f"speed (normal impact speed, m/s) must be finite and > 0, got {s.tolist()}")
+        raise ValueError(
+            f"speed (normal impact speed, m/s) must be finite and > 0, got {s.tolist()}"
+        )
     return s
 
 
@@ -152,7 +161,9 @@ def pair_impact_particles(spec: AgglomerateSpec, imp: ImpactSpec, api_a, api_b, 
     gap = 2.0 * v_n * imp.approach_time
     sep = _surface_extent(spec, api_a, 0, 1.0) + _surface_extent(spec, api_b, 0, -1.0) + gap
     pa = agglomerate_particles(spec, api_a, (0.0, 0.0, 0.0), (v_n, v_t, 0.0))
-    pb = agglomerate_particles(spec, api_b, (sep, 2.0 * v_t * imp.approach_time, 0.0), (-v_n, -v_t, 0.0))
+    pb = agglomerate_particles(
+        spec, api_b, (sep, 2.0 * v_t * imp.approach_time, 0.0), (-v_n, -v_t, 0.0)
+    )
     return _concat(pa, pb)
 
 
@@ -168,7 +179,14 @@ def carrier_indices(spec: AgglomerateSpec, imp: ImpactSpec):
 
 # --------------------------------------------------------------------- simulation
 @functools.lru_cache(maxsize=32)
-def _impact_simulation(spec: AgglomerateSpec, target: str, skin: float, dt: float, wall_cohesion: bool, max_speed: float) -> Simulation:
+def _impact_simulation(
+    spec: AgglomerateSpec,
+    target: str,
+    skin: float,
+    dt: float,
+    wall_cohesion: bool,
+    max_speed: float,
+) -> Simulation:
     # Cached per layout so repeated calls (seeds, speeds, resumed sweeps) reuse the
     # compiled programs.
     from jaxdpi.scenarios.agglomerate import insert_api
@@ -176,9 +194,19 @@ def _impact_simulation(spec: AgglomerateSpec, target: str, skin: float, dt: floa
     rng = np.random.default_rng(0)
     api = insert_api(rng, spec.n_sim, spec.carrier_radius, spec.sim_api_radius, (2e-9, 20e-9))
     imp = ImpactSpec(target=target, skin=skin, dt=dt)
-    p = wall_impact_particles(spec, imp, api, 1.0) if target == "wall" else pair_impact_particles(spec, imp, api, api, 1.0)
-    walls = (PlaneWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), cohesive=wall_cohesion),) if target == "wall" else ()
-    return _batch.BatchSimulation(p, formation_params(), walls=walls, config=DEMConfig(skin=skin), dt=dt, max_speed=max_speed)
+    p = (
+        wall_impact_particles(spec, imp, api, 1.0)
+        if target == "wall"
+        else pair_impact_particles(spec, imp, api, api, 1.0)
+    )
+    walls = (
+        (PlaneWall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), cohesive=wall_cohesion),)
+        if target == "wall"
+        else ()
+    )
+    return _batch.BatchSimulation(
+        p, formation_params(), walls=walls, config=DEMConfig(skin=skin), dt=dt, max_speed=max_speed
+    )
 
 
 class ImpactResult(NamedTuple):
@@ -283,7 +311,9 @@ def run_impacts(
         api_a = api_a[None]
     if imp.target == "agglomerate":
         if api_b is None:
-            raise ValueError("api_b (positions of the second agglomerate) is required for target='agglomerate'")
+            raise ValueError(
+                "api_b (positions of the second agglomerate) is required for target='agglomerate'"
+            )
         api_b = np.asarray(api_b, float)
         api_b = api_b[None] if api_b.ndim == 2 else api_b
         if api_b.shape != api_a.shape:
@@ -298,9 +328,15 @@ def run_impacts(
                 members.append(pair_impact_particles(spec, imp, api_a[k], api_b[k], v))
             seed_idx.append(k)
             speed_val.append(v)
-    v_rel = float(np.max(speeds)) * (2.0 if imp.target == "agglomerate" else 1.0) / np.sin(np.deg2rad(imp.angle_deg))
+    v_rel = (
+        float(np.max(speeds))
+        * (2.0 if imp.target == "agglomerate" else 1.0)
+        / np.sin(np.deg2rad(imp.angle_deg))
+    )
     max_speed = float(np.ceil(v_rel * 10) / 10)
-    sim = _impact_simulation(spec, imp.target, float(imp.skin), float(imp.dt), bool(imp.wall_cohesion), max_speed)
+    sim = _impact_simulation(
+        spec, imp.target, float(imp.skin), float(imp.dt), bool(imp.wall_cohesion), max_speed
+    )
     check_time_step(imp.dt, members[0], params, max_speed)
     b = len(members)
     pb = broadcast_params(params, b)
@@ -319,7 +355,9 @@ def run_impacts(
                 np.asarray(a) for a in observe(st.particles.x, st.particles.v, st.particles.active)
             )
             if imp.escape_gap > 0 and np.any(escaped):
-                st = eqx.tree_at(lambda s: s.particles.active, st, st.particles.active & ~jnp.asarray(escaped))
+                st = eqx.tree_at(
+                    lambda s: s.particles.active, st, st.particles.active & ~jnp.asarray(escaped)
+                )
             t = np.asarray(st.time)
             same = np.zeros(b, bool) if prev is None else (df == prev[0])
             if imp.settle_on_fpf and prev is not None:

@@ -44,7 +44,12 @@ TEST_TYPES = {
 # Default: finishes in about 10 min on a 2-core laptop CPU (see MICRO_NOTES.md).
 DEFAULT = {
     "agglomerate": {"n_api": 130, "method": "representative"},
-    "sweep": {"tests": ["wall_90", "wall_45"], "factors": [1, 10], "speeds": [0.25, 0.5, 1.0], "seeds": 3},
+    "sweep": {
+        "tests": ["wall_90", "wall_45"],
+        "factors": [1, 10],
+        "speeds": [0.25, 0.5, 1.0],
+        "seeds": 3,
+    },
     "params": {"hamaker": 1e-19},
     "impact": {},
     "formation": {},
@@ -86,7 +91,9 @@ def load_config(path=None, quick=False) -> dict:
         raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
     unknown = set(user) - set(DEFAULT)
     if unknown:
-        raise ValueError(f"configuration: unknown section(s) {sorted(unknown)}; known: {sorted(DEFAULT)}")
+        raise ValueError(
+            f"configuration: unknown section(s) {sorted(unknown)}; known: {sorted(DEFAULT)}"
+        )
     return merge(base, user)
 
 
@@ -119,7 +126,9 @@ class Plan:
         sw = cfg["sweep"]
         unknown = [t for t in sw["tests"] if t not in TEST_TYPES]
         if unknown or not sw["tests"]:
-            raise ValueError(f"sweep.tests: unknown test type(s) {unknown}; choose from {sorted(TEST_TYPES)}")
+            raise ValueError(
+                f"sweep.tests: unknown test type(s) {unknown}; choose from {sorted(TEST_TYPES)}"
+            )
         self.tests = list(sw["tests"])
         self.speeds = check_speeds(sw["speeds"])
         seeds = sw["seeds"]
@@ -179,32 +188,55 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
         t0 = time.perf_counter()
         fk = (spec, "a")
         if fk not in formed_cache:
-            formed_cache[fk] = form_agglomerates(spec, plan.seeds, plan.params, **_formation_kwargs(plan))
+            formed_cache[fk] = form_agglomerates(
+                spec, plan.seeds, plan.params, **_formation_kwargs(plan)
+            )
         formed_a = formed_cache[fk]
         api_b = None
         if imp.target == "agglomerate":
             kb = (spec, "b")
             if kb not in formed_cache:
-                formed_cache[kb] = form_agglomerates(spec, plan.seeds + PAIR_SEED_OFFSET, plan.params, **_formation_kwargs(plan))
+                formed_cache[kb] = form_agglomerates(
+                    spec, plan.seeds + PAIR_SEED_OFFSET, plan.params, **_formation_kwargs(plan)
+                )
             api_b = formed_cache[kb].api_positions
         r = run_impacts(
-            spec, imp, formed_a.api_positions, plan.speeds, plan.params, api_b=api_b,
-            progress=progress, keep_positions=plan.frames, label=f"[{k + 1}/{len(points)}] {name}",
+            spec,
+            imp,
+            formed_a.api_positions,
+            plan.speeds,
+            plan.params,
+            api_b=api_b,
+            progress=progress,
+            keep_positions=plan.frames,
+            label=f"[{k + 1}/{len(points)}] {name}",
         )
         wall = time.perf_counter() - t0
         s, v = plan.seeds.size, plan.speeds.size
         data = {
-            "seed": plan.seeds, "speed": plan.speeds,
-            "df": r.df.reshape(s, v), "fpf": r.fpf.reshape(s, v),
+            "seed": plan.seeds,
+            "speed": plan.speeds,
+            "df": r.df.reshape(s, v),
+            "fpf": r.fpf.reshape(s, v),
             "size_fraction": r.size_fraction.reshape(s, v, -1),
-            "n_clusters": r.n_clusters.reshape(s, v), "settled": r.settled.reshape(s, v),
-            "t_settled": r.t_settled.reshape(s, v), "t_end": r.t_end.reshape(s, v),
-            "steps": r.steps.reshape(s, v), "api_positions": formed_a.api_positions,
+            "n_clusters": r.n_clusters.reshape(s, v),
+            "settled": r.settled.reshape(s, v),
+            "t_settled": r.t_settled.reshape(s, v),
+            "t_end": r.t_end.reshape(s, v),
+            "steps": r.steps.reshape(s, v),
+            "api_positions": formed_a.api_positions,
         }
         if api_b is not None:
             data["api_positions_b"] = api_b
-        attrs = {"target": imp.target, "angle_deg": imp.angle_deg, "factor": spec.factor,
-                 "method": spec.method, "n_sim": spec.n_sim, "wall_time_s": wall, "test": test}
+        attrs = {
+            "target": imp.target,
+            "angle_deg": imp.angle_deg,
+            "factor": spec.factor,
+            "method": spec.method,
+            "n_sim": spec.n_sim,
+            "wall_time_s": wall,
+            "test": test,
+        }
         attrs.update({f"impact_{f.name}": getattr(imp, f.name) for f in dataclasses.fields(imp)})
         frames = None
         if plan.frames:
@@ -214,12 +246,20 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
             from jaxdpi.scenarios.agglomerate import agglomerate_particles
 
             one = agglomerate_particles(spec, formed_a.api_positions[0])
-            frames = {"x": r.final_x, "radius": np.tile(np.asarray(one.radius), n_body),
-                      "species": np.tile(np.asarray(one.species), n_body)}
+            frames = {
+                "x": r.final_x,
+                "radius": np.tile(np.asarray(one.radius), n_body),
+                "species": np.tile(np.asarray(one.species), n_body),
+            }
         results.write_point(name, data, attrs, frames)
         if frames is not None:
-            write_xdmf(out_dir / f"{name}.xdmf", results.path, f"/points/{name}/frames",
-                       r.final_x.shape[0], r.final_x.shape[1])
+            write_xdmf(
+                out_dir / f"{name}.xdmf",
+                results.path,
+                f"/points/{name}/frames",
+                r.final_x.shape[0],
+                r.final_x.shape[1],
+            )
         summary[name] = dict(_summarise(data), wall_time_s=wall, skipped=False)
         log(f"[{k + 1}/{len(points)}] {name}: done in {wall:.1f} s")
     return summary
@@ -228,8 +268,12 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
 def _summarise(data):
     df, fpf = np.asarray(data["df"]), np.asarray(data["fpf"])
     return {
-        "speed": np.asarray(data["speed"]), "df_mean": df.mean(0), "df_std": df.std(0),
-        "fpf_mean": fpf.mean(0), "fpf_std": fpf.std(0), "settled": float(np.mean(data["settled"])),
+        "speed": np.asarray(data["speed"]),
+        "df_mean": df.mean(0),
+        "df_std": df.std(0),
+        "fpf_mean": fpf.mean(0),
+        "fpf_std": fpf.std(0),
+        "settled": float(np.mean(data["settled"])),
     }
 
 
@@ -242,7 +286,9 @@ def _summarise_file(path, name):
 
 def summary_table(summary: dict) -> str:
     """Plain-text table: one row per (point, speed) with DF and FPF mean +- std."""
-    rows = [f"{'point':<34} {'v_n m/s':>8} {'DF mean':>8} {'DF std':>7} {'FPF mean':>8} {'FPF std':>7} {'settled':>7} {'time s':>7}"]
+    rows = [
+        f"{'point':<34} {'v_n m/s':>8} {'DF mean':>8} {'DF std':>7} {'FPF mean':>8} {'FPF std':>7} {'settled':>7} {'time s':>7}"
+    ]
     for name, s in summary.items():
         for i, v in enumerate(s["speed"]):
             rows.append(

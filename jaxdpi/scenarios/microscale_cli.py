@@ -23,9 +23,18 @@ def add_parser(subparsers):
         epilog="Configuration keys: see jaxdpi.scenarios.microscale (TOML sections "
         "[agglomerate] [sweep] [params] [impact] [formation] [output]).",
     )
-    p.add_argument("--config", metavar="FILE.toml", help="TOML configuration (overrides the defaults)")
-    p.add_argument("--out", metavar="DIR", default="microscale_out", help="output folder (default: %(default)s)")
-    p.add_argument("--quick", action="store_true", help="small sweep (1 test, N=13, 2 seeds, 2 speeds; ~1 min)")
+    p.add_argument(
+        "--config", metavar="FILE.toml", help="TOML configuration (overrides the defaults)"
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default="microscale_out",
+        help="output folder (default: %(default)s)",
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="small sweep (1 test, N=13, 2 seeds, 2 speeds; ~1 min)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plot", action="store_true", help="do not write the figure")
     p.set_defaults(func=main)
@@ -38,7 +47,9 @@ def main(args) -> int:
     t0 = time.perf_counter()
     try:
         cfg = ms.load_config(args.config, quick=args.quick)
-        summary = ms.run_sweep(cfg, args.out, progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+        summary = ms.run_sweep(
+            cfg, args.out, progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr)
+        )
     except ValueError as exc:
         print(f"jaxdpi microscale: error: {exc}", file=sys.stderr)
         return 2
