@@ -213,7 +213,8 @@ class ImpactResult(NamedTuple):
     """Per-run results of a batch, each with leading axis B = len(seeds) * len(speeds)
     (seed-major). df, fpf: (B,). size_fraction: (B, max_size). n_clusters: (B,) int.
     settled: (B,) bool. t_settled: (B,) s, time of the check from which the member was
-    settled (nan if never). t_end: (B,) s. steps: (B,) int. seed, speed: (B,)."""
+    settled (nan if never). t_end: (B,) s. steps: (B,) int. seed, speed: (B,).
+    final_x, final_v: (B, N, 3) final positions (m) and velocities (m/s) if kept."""
 
     df: np.ndarray
     fpf: np.ndarray
@@ -226,6 +227,7 @@ class ImpactResult(NamedTuple):
     seed: np.ndarray
     speed: np.ndarray
     final_x: np.ndarray | None = None
+    final_v: np.ndarray | None = None
 
 
 def _count_clusters(labels):
@@ -384,4 +386,5 @@ def run_impacts(
         seed=np.asarray(seed_idx),
         speed=np.asarray(speed_val),
         final_x=np.asarray(st.particles.x) if keep_positions else None,
+        final_v=np.asarray(st.particles.v) if keep_positions else None,
     )
