@@ -71,7 +71,17 @@ def main(argv=None):
         for v in speeds
     ]
     b = len(members)
-    sim = _impact_simulation(spec, "wall", imp.skin, imp.dt, False, 1.0)
+    sim = _impact_simulation(
+        spec,
+        "wall",
+        float(imp.skin),
+        float(imp.dt),
+        False,
+        1.0,
+        imp.rolling_model,
+        imp.scale_rolling,
+        imp.api_api,
+    )
     pb = broadcast_params(params, b)
     states = _batch.init_batch(sim, members, pb)
     jax.block_until_ready(sim.run_batch(states, 200, pb).particles.x)  # compile

@@ -4,7 +4,8 @@ Runs wall-90 impacts at 1 m/s for N = 1 and N = 10 (same seeds) and reports, per
 the carrier's rebound speed (final v_z / impact speed), the DF of API that started in
 the bottom cap (within one API diameter of the wall plane at contact: they are
 sandwiched between carrier and wall) and of the rest, and the DF with the rolling
-torque left unscaled would need a separate config (not run here).
+torque model changed (--rolling none, --unscaled-rolling) or API-API interactions
+removed (--no-api-api).
 
 Usage: python experiments/coarsening_diagnosis.py [--seeds 3] [--speed 1.0]
 """
@@ -22,20 +23,35 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--speed", type=float, default=1.0)
     ap.add_argument("--factors", type=int, nargs="+", default=[1, 10])
+    ap.add_argument("--rolling", default="cdt", help="cdt | epsd2 | none")
+    ap.add_argument("--unscaled-rolling", action="store_true")
+    ap.add_argument("--no-api-api", action="store_true", help="remove API-API interactions")
     args = ap.parse_args(argv)
-    imp = ImpactSpec()
+    imp = ImpactSpec(
+        rolling_model=args.rolling,
+        scale_rolling=not args.unscaled_rolling,
+        api_api=not args.no_api_api,
+    )
+    print(
+        f"rolling_model={imp.rolling_model} scale_rolling={imp.scale_rolling} "
+        f"api_api={imp.api_api} speed={args.speed}"
+    )
     for factor in args.factors:
         spec = AgglomerateSpec(factor=factor)
         f = form_agglomerates(spec, range(args.seeds))
         r = run_impacts(spec, imp, f.api_positions, [args.speed], keep_positions=True)
         rebound = r.final_v[:, 0, 2] / args.speed
         pos = f.api_positions  # (S, n, 3) relative to the carrier
-        low = np.array([min(spec.carrier_radius, (-p[:, 2] + spec.sim_api_radius).max()) for p in pos])
+        low = np.array(
+            [min(spec.carrier_radius, (-p[:, 2] + spec.sim_api_radius).max()) for p in pos]
+        )
         # height of each API's bottom above the agglomerate's lowest point at contact
         height = pos[:, :, 2] - spec.sim_api_radius + low[:, None]
         bottom = height < 2 * spec.sim_api_radius
         x = r.final_x
-        gap_c = np.linalg.norm(x[:, 1:] - x[:, :1], axis=-1) - spec.carrier_radius - spec.sim_api_radius
+        gap_c = (
+            np.linalg.norm(x[:, 1:] - x[:, :1], axis=-1) - spec.carrier_radius - spec.sim_api_radius
+        )
         off = gap_c > 1e-9  # not on the carrier at the end (approximation of detached)
         print(
             f"N={factor}: DF {r.df.mean():.3f} +- {r.df.std():.3f}; carrier rebound v_z/v = "

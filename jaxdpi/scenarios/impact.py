@@ -90,6 +90,9 @@ class ImpactSpec:
             ``_observe_fn``); 0 switches the rule off.
         settle_on_fpf: also require a steady FPF to stop (released API keep meeting and
             re-clustering for 100+ us after the DF is fixed, which lowers FPF slowly).
+        rolling_model, scale_rolling: :class:`DEMConfig` rolling options (diagnostics).
+        api_api: API-API interactions on (False: a diagnostic that removes API-API
+            collisions and cohesion).
     """
 
     target: str = "wall"
@@ -106,6 +109,9 @@ class ImpactSpec:
     cutoff: float = metrics.DEFAULT_CUTOFF
     escape_gap: float = 5e-6
     settle_on_fpf: bool = False
+    rolling_model: str = "cdt"
+    scale_rolling: bool = True
+    api_api: bool = True
 
     def __post_init__(self):
         if self.target not in TARGETS:
@@ -186,6 +192,9 @@ def _impact_simulation(
     dt: float,
     wall_cohesion: bool,
     max_speed: float,
+    rolling_model: str = "cdt",
+    scale_rolling: bool = True,
+    api_api: bool = True,
 ) -> Simulation:
     # Cached per layout so repeated calls (seeds, speeds, resumed sweeps) reuse the
     # compiled programs.
@@ -205,7 +214,17 @@ def _impact_simulation(
         else ()
     )
     return _batch.BatchSimulation(
-        p, formation_params(), walls=walls, config=DEMConfig(skin=skin), dt=dt, max_speed=max_speed
+        p,
+        formation_params(),
+        walls=walls,
+        config=DEMConfig(
+            skin=skin,
+            rolling_model=rolling_model,
+            scale_rolling=scale_rolling,
+            interactions=((0, 0), (0, 1), (1, 1)) if api_api else ((0, 0), (0, 1)),
+        ),
+        dt=dt,
+        max_speed=max_speed,
     )
 
 
@@ -337,7 +356,15 @@ def run_impacts(
     )
     max_speed = float(np.ceil(v_rel * 10) / 10)
     sim = _impact_simulation(
-        spec, imp.target, float(imp.skin), float(imp.dt), bool(imp.wall_cohesion), max_speed
+        spec,
+        imp.target,
+        float(imp.skin),
+        float(imp.dt),
+        bool(imp.wall_cohesion),
+        max_speed,
+        imp.rolling_model,
+        bool(imp.scale_rolling),
+        bool(imp.api_api),
     )
     check_time_step(imp.dt, members[0], params, max_speed)
     b = len(members)
