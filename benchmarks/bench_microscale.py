@@ -40,6 +40,9 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=4000)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--speeds", type=int, default=5)
+    ap.add_argument(
+        "--chunk", type=int, default=ImpactSpec().chunk_steps, help="steps per compiled call"
+    )
     args = ap.parse_args(argv)
     print(
         f"device: {jax.devices()[0].platform} ({platform.processor() or platform.machine()}, {os.cpu_count()} cores)"
@@ -86,13 +89,13 @@ def main(argv=None):
     states = _batch.init_batch(sim, members, pb)
     jax.block_until_ready(sim.run_batch(states, 200, pb).particles.x)  # compile
     t0 = time.perf_counter()
-    jax.block_until_ready(sim.run_batch(states, args.steps, pb).particles.x)
+    jax.block_until_ready(sim.run_batch(states, args.steps, pb, chunk_steps=args.chunk).particles.x)
     batched_s = time.perf_counter() - t0
     single = [_batch.unstack(states, k) for k in range(b)]
     jax.block_until_ready(sim.run(single[0], 200, params).particles.x)  # compile
     t0 = time.perf_counter()
     for st in single:
-        jax.block_until_ready(sim.run(st, args.steps, params).particles.x)
+        jax.block_until_ready(sim.run(st, args.steps, params, chunk_steps=args.chunk).particles.x)
     serial_s = time.perf_counter() - t0
     n = members[0].x.shape[0]
     batched_rate = b * args.steps / batched_s

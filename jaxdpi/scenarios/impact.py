@@ -93,6 +93,11 @@ class ImpactSpec:
         rolling_model, scale_rolling: :class:`DEMConfig` rolling options (diagnostics).
         api_api: API-API interactions on (False: a diagnostic that removes API-API
             collisions and cohesion).
+        chunk_steps: steps per compiled call between host checks. Under ``vmap`` the
+            engine's while-loop runs until *every* member needs a list rebuild, so
+            members that need one early idle; chunks shorter than the fastest
+            member's rebuild interval (~500 steps at 1 m/s with a 2 um skin) keep the
+            batch in lock-step (measured: 0.47x -> see MICRO_NOTES.md).
     """
 
     target: str = "wall"
@@ -112,6 +117,7 @@ class ImpactSpec:
     rolling_model: str = "cdt"
     scale_rolling: bool = True
     api_api: bool = True
+    chunk_steps: int = 200
 
     def __post_init__(self):
         if self.target not in TARGETS:
@@ -379,7 +385,7 @@ def run_impacts(
     t_settled = np.full(b, np.nan)
     with Progress(max_steps * imp.dt * 1e6, label or imp.name, enabled=progress, unit="us") as bar:
         while True:
-            st = sim.run_batch(st, check_steps, pb)
+            st = sim.run_batch(st, check_steps, pb, chunk_steps=imp.chunk_steps)
             df, fpf, sizes, ncl, apart, escaped = (
                 np.asarray(a) for a in observe(st.particles.x, st.particles.v, st.particles.active)
             )
