@@ -320,6 +320,7 @@ def form_agglomerates(
     check_every=500,
     max_landing_time=2e-3,
     ke_tolerance=1e-3,
+    max_settle_rounds=5,
     config: DEMConfig | None = None,
     progress=False,
 ) -> Formed:
@@ -333,6 +334,8 @@ def form_agglomerates(
         damping_time: settling duration (s). check_every: steps between attachment checks.
         max_landing_time: give up (RuntimeError) if not all API attached by then (s).
         ke_tolerance: kinetic-energy criterion, fraction of :func:`separation_work`.
+        max_settle_rounds: settling is repeated (damping_time each) until the criterion
+            holds, at most this many times; then RuntimeError.
         config: DEMConfig (default: cohesion on, skin 0.5 um).
 
     Returns:
@@ -379,18 +382,18 @@ def form_agglomerates(
             st = sim.run_batch(st, check_every, pb)
             bar.update(int(steps.max()))
     n_damp = int(round(damping_time / dt))
-    if n_damp and damping_rate > 0:
-        st = _batch.damped_run_batch(sim, st, pb, n_damp, damping_rate)
-    x = np.asarray(st.particles.x)
-    v = np.asarray(st.particles.v) - np.asarray(st.particles.v)[:, :1]
-    w = np.asarray(st.particles.omega)
     p0 = plist[0]
-    m = np.asarray(p0.total_mass)
-    inertia = np.asarray(p0.inertia * p0.weight)
-    ke = 0.5 * m * np.sum(v**2, -1) + 0.5 * inertia * np.sum(w**2, -1)
-    api = np.asarray(species) == mat.API
-    max_ke = ke[:, api].max(axis=1)
     w_sep = separation_work(params, spec)
+    api = np.asarray(species) == mat.API
+    # Settle: damp for damping_time, repeated (at most max_settle_rounds times) until the
+    # kinetic-energy criterion holds for every member.
+    for _ in range(max(1, int(max_settle_rounds))):
+        if n_damp and damping_rate > 0:
+            st = _batch.damped_run_batch(sim, st, pb, n_damp, damping_rate)
+        max_ke = _max_api_kinetic_energy(st, p0, api)
+        if np.all(max_ke <= ke_tolerance * w_sep):
+            break
+    x = np.asarray(st.particles.x)
     stats = [contact_stats(x[k], np.asarray(radius), np.asarray(species)) for k in range(b)]
     bad = [k for k in range(b) if stats[k]["attached"] < 1.0 or max_ke[k] > ke_tolerance * w_sep]
     if bad:
@@ -404,6 +407,16 @@ def form_agglomerates(
     out_stats["max_api_ke"] = max_ke
     out_stats["landing_steps"] = landing
     return Formed(x[:, 1:] - x[:, :1], seeds, out_stats)
+
+
+def _max_api_kinetic_energy(st, p0, api):
+    """(B,) largest API kinetic energy (J) relative to the carrier, incl. rotation."""
+    v = np.asarray(st.particles.v) - np.asarray(st.particles.v)[:, :1]
+    w = np.asarray(st.particles.omega)
+    m = np.asarray(p0.total_mass)
+    inertia = np.asarray(p0.inertia * p0.weight)
+    ke = 0.5 * m * np.sum(v**2, -1) + 0.5 * inertia * np.sum(w**2, -1)
+    return ke[:, api].max(axis=1)
 
 
 # ---------------------------------------------------------------------- given positions
