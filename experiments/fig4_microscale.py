@@ -17,8 +17,29 @@ the wall time and the machine).
 0.001-0.5 um from the carrier, no damping, 0.7 ms) and with jaxdpi's shortened one
 and compares contact statistics and the wall-90 DF at two speeds.
 
-Recorded results: see ``table.md`` of a run and MICRO_NOTES.md (measured, with the
-command and the machine).
+Recorded results (2-core x86_64 CPU shared with other jobs, JAX 0.10.1 CPU, float64).
+The full mode has NOT been run yet. Measured with the same sweep code (3 seeds,
+A = 1e-19 J, DF mean +- std):
+
+``jaxdpi microscale --out DIR`` (wall tests; 7 min 0 s)::
+
+    test     N   v=0.25          v=0.5           v=1.0
+    wall 90  1   0.010 +- 0.004  0.213 +- 0.052  0.715 +- 0.013
+    wall 45  1   0.010 +- 0.004  0.226 +- 0.048  0.697 +- 0.026
+    wall 90  10  0.026 +- 0.036  0.231 +- 0.063  0.308 +- 0.063
+    wall 45  10  0.128 +- 0.036  0.256 +- 0.036  0.436 +- 0.131
+
+``jaxdpi microscale --config pair.toml`` (agglomerate tests, speeds 0.5 and 1.0;
+8 min 56 s)::
+
+    agg 90   1   0.240 +- 0.072  0.655 +- 0.043
+    agg 45   1   0.196 +- 0.049  0.537 +- 0.096
+    agg 90   10  0.359 +- 0.036  0.526 +- 0.036
+    agg 45   10  0.474 +- 0.018  0.564 +- 0.018
+
+``--formation-check`` (5 min 52 s): shortened vs literal formation give wall-90 DF
+0.213 +- 0.052 vs 0.238 +- 0.049 (0.5 m/s) and 0.715 +- 0.013 vs 0.710 +- 0.020
+(1 m/s). Analysis of the N dependence: MICRO_NOTES.md and coarsening_diagnosis.py.
 """
 
 from __future__ import annotations
