@@ -150,6 +150,32 @@ def advance(params, config: DEMConfig, geometry, state: DEMState, n_steps, dt):
     return state, (state.step < target)
 
 
+def advance_batch(params, config: DEMConfig, geometry, states: DEMState, n_steps, dt):
+    """Batched :func:`advance`: all members step together and the whole batch stops as
+    soon as any member needs a list rebuild.
+
+    ``vmap(advance)`` would instead freeze each member that needs a rebuild until every
+    member has stopped, so the fast members of a sweep idle while the slow ones run on.
+    Here the batch stays in lock-step and rebuilds at the union of the members' rebuild
+    times (rebuilds are cheap next to idling). ``states.step`` must be equal across
+    members, as it is for batches made by ``Simulation.init_batch``.
+    """
+    step = jax.vmap(verlet_step, in_axes=(0, None, None, 0, None))
+    must_rebuild = jax.vmap(needs_rebuild, in_axes=(None, 0, None))
+    target = states.step[0] + n_steps
+
+    def cond(s):
+        p = s.particles
+        finite = jnp.isfinite(jnp.sum(p.x) + jnp.sum(p.v) + jnp.sum(p.omega))
+        return (s.step[0] < target) & finite & ~jnp.any(must_rebuild(config, s, dt))
+
+    def body(s):
+        return step(params, config, geometry, s, dt)
+
+    states = jax.lax.while_loop(cond, body, states)
+    return states, jnp.broadcast_to(states.step[0] < target, states.step.shape)
+
+
 def rollout(
     params, config: DEMConfig, geometry, state: DEMState, n_steps: int, dt, chunk: int = 100
 ):

@@ -91,9 +91,7 @@ def _max_relative_overlap(state: DEMState, geometry):
 
 
 _ADVANCE = jax.jit(integrate.advance, static_argnums=(1,))
-_ADVANCE_BATCH = jax.jit(
-    jax.vmap(integrate.advance, in_axes=(0, None, None, 0, 0, None)), static_argnums=(1,)
-)
+_ADVANCE_BATCH = jax.jit(integrate.advance_batch, static_argnums=(1,))
 _REBUILD_BATCH = jax.jit(jax.vmap(integrate.rebuild_lists, in_axes=(None, 0)))
 _REFRESH = jax.jit(integrate.refresh_forces, static_argnums=(1,))
 _REFRESH_BATCH = jax.jit(
@@ -277,6 +275,10 @@ class Simulation:
             raise ValueError(f"n_steps must be >= 0, got {n_steps}")
         if not chunk_steps >= 1:
             raise ValueError(f"chunk_steps must be >= 1, got {chunk_steps}")
+        if batched and np.unique(np.asarray(state.step)).size > 1:
+            raise ValueError(
+                "the members of a batch must be at the same step (they advance in lock-step)"
+            )
         start0 = int(np.max(np.asarray(state.step)))
         if checkpoint is not None and os.path.exists(checkpoint):
             saved, meta = load_state(checkpoint)
@@ -304,7 +306,7 @@ class Simulation:
                 todo = np.minimum(remaining, chunk_steps)
                 if batched:
                     state, stopped = self._advance_batch(
-                        params, self.config, self.walls, state, jnp.asarray(todo), self.dt
+                        params, self.config, self.walls, state, int(np.max(todo)), self.dt
                     )
                 else:
                     state, stopped = self._advance(
