@@ -18,8 +18,9 @@ excluded (each jitted function is run once before timing), for
                  step is periodic — it uses FFTs where ours uses the dense
                  fast-diagonalisation transforms that walls and an outlet need.
 
-Each figure is the minimum over ``--repeats`` timed calls of ``--steps`` steps,
-the cases interleaved round by round (the machine may be shared).
+Each figure is the minimum over ``--repeats`` timed calls of ``--steps`` steps
+(the median is printed too), the cases interleaved round by round (the machine
+may be shared).
 
 Usage: ``python benchmarks/bench_gas.py [--spacing 2e-4] [--steps 8] [--repeats 3]``.
 Ends with ``RESULT name=value`` lines.
@@ -67,20 +68,21 @@ def _bare(shape, spacing, steps):
     return fn, jax.block_until_ready(fn(v))
 
 
-def _interleaved_min(cases, repeats):
-    """Time every case once per round, ``repeats`` rounds; minimum per case [s].
+def _interleaved(cases, repeats):
+    """Time every case once per round, ``repeats`` rounds; all samples per case [s].
 
     Interleaving spreads the load of other processes on a shared machine over
-    all cases alike; the minimum is the least disturbed sample.
+    all cases alike; the minimum is the least disturbed sample, the median the
+    typical one.
     """
-    best = {name: float("inf") for name in cases}
+    samples = {name: [] for name in cases}
     for _ in range(repeats):
         for name, (fn, state) in cases.items():
             t0 = time.perf_counter()
             state = jax.block_until_ready(fn(state))
-            best[name] = min(best[name], time.perf_counter() - t0)
+            samples[name].append(time.perf_counter() - t0)
             cases[name] = (fn, state)
-    return best
+    return samples
 
 
 def main(argv=None):
@@ -120,10 +122,15 @@ def main(argv=None):
             )
     cases = {name: _ours(p, args.steps) for name, p in runs}
     cases["bare"] = _bare(cfg.shape, args.spacing, args.steps)
-    results = {k: v / args.steps for k, v in _interleaved_min(cases, args.repeats).items()}
+    samples = {k: np.asarray(v) / args.steps for k, v in _interleaved(cases, args.repeats).items()}
+    results = {k: float(v.min()) for k, v in samples.items()}
+    medians = {k: float(np.median(v)) for k, v in samples.items()}
     for name, s in results.items():
         note = "  (jax-cfd, periodic)" if name == "bare" else ""
-        print(f"{name:9s} {s:.4g} s/step  {cells / s:.4g} cell-updates/s{note}")
+        print(
+            f"{name:9s} min {s:.4g} s/step  {cells / s:.4g} cell-updates/s"
+            f"  (median {medians[name]:.4g} s/step){note}"
+        )
     print(f"RESULT les_s_per_step={results['les']:.6g}")
     print(f"RESULT les_cell_updates_per_s={cells / results['les']:.6g}")
     print(f"RESULT bare_s_per_step={results['bare']:.6g}")
@@ -131,6 +138,7 @@ def main(argv=None):
     for name in ("les_dyn1", "smag"):
         if name in results:
             print(f"RESULT {name}_over_bare_ratio={results[name] / results['bare']:.4g}")
+    print(f"RESULT les_over_bare_ratio_median={medians['les'] / medians['bare']:.4g}")
     print(f"RESULT les_over_bare_ratio={results['les'] / results['bare']:.4g}")
 
 
