@@ -25,6 +25,7 @@ Usage: python experiments/gas_decaying_turbulence.py [--fine 64] [--coarse 16] [
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import time
@@ -90,7 +91,9 @@ def lowpass_energy(u, n_coarse):
     return 0.5 * float(total)
 
 
-def simulate(n, model, coeff, nu, t_end, n_out=20, advection="central", n_coarse=None):
+def simulate(
+    n, model, coeff, nu, t_end, n_out=20, advection="central", n_coarse=None, ratio=2.0
+):
     h = L / n
     faces = sample_faces(coeff, n)
     dt_cfl = 0.25 * h / max(np.abs(f).max() for f in faces)
@@ -100,6 +103,9 @@ def simulate(n, model, coeff, nu, t_end, n_out=20, advection="central", n_coarse
     params = cfd.periodic_box(
         (n,) * 3, h, nu=nu, dt=dt, model=model, advection=advection, time_scheme="ab2"
     )
+    if ratio != 2.0:
+        cfg = dataclasses.replace(params.config, test_filter_ratio=ratio)
+        params = dataclasses.replace(params, config=cfg)
     cfg = params.config
     ones = jnp.ones(cfg.shape)
     u0, _ = _pressure.project(cfg, tuple(jnp.asarray(f) for f in faces), ones, ones, dt)
@@ -147,7 +153,8 @@ def _global_cs(cfg, u):
     tr = (ll[(0, 0)] + ll[(1, 1)] + ll[(2, 2)]) / 3
     for (i, j), w in zip(_les._PAIRS, _les._WEIGHTS, strict=True):
         lij = ll[(i, j)] - (tr if i == j else 0.0)
-        mij = 2 * cfg.spacing**2 * (f(sn * s[(i, j)]) - 4 * shn * sh[(i, j)])
+        a2 = cfg.test_filter_ratio**2
+        mij = 2 * cfg.spacing**2 * (f(sn * s[(i, j)]) - a2 * shn * sh[(i, j)])
         lm = lm + w * float(jnp.sum(lij * mij))
         mm = mm + w * float(jnp.sum(mij * mij))
     return float(np.sqrt(max(lm, 0.0) / mm))
@@ -165,16 +172,42 @@ def main(argv=None):
     ap.add_argument("--nu", type=float, default=0.01)
     ap.add_argument("--t-end", type=float, default=2.0)
     ap.add_argument("--out", default=os.path.join(RESULTS, "gas_decaying_turbulence.json"))
+    ap.add_argument(
+        "--test-filter-ratio",
+        type=float,
+        default=2.0,
+        help="Δ̂/Δ in the dynamic model's M_ij (sensitivity study; default 2)",
+    )
+    ap.add_argument(
+        "--reuse",
+        help="take the 'fine' and 'nomodel' runs from this earlier output (same "
+        "--fine/--coarse/--nu/--t-end; they do not depend on the model settings)",
+    )
     args = ap.parse_args(argv)
     coeff = random_modes(args.fine)
     runs = {}
+    if args.reuse:
+        with open(args.reuse) as f:
+            old = json.load(f)
+        assert old["summary"]["nu"] == args.nu and old["summary"]["t_end"] == args.t_end
+        for name, n in (("nomodel", args.coarse), ("fine", args.fine)):
+            assert old["runs"][name]["n"] == n, (name, old["runs"][name]["n"], n)
+            runs[name] = old["runs"][name]
     for name, n, model in (
         ("les", args.coarse, "dynamic"),
         ("nomodel", args.coarse, "none"),
         ("fine", args.fine, "none"),
     ):
+        if name in runs:
+            continue
         runs[name] = simulate(
-            n, model, coeff, args.nu, args.t_end, n_coarse=args.coarse if name == "fine" else None
+            n,
+            model,
+            coeff,
+            args.nu,
+            args.t_end,
+            n_coarse=args.coarse if name == "fine" else None,
+            ratio=args.test_filter_ratio,
         )
         print(
             f"{name}: {n}^3 {model}, {runs[name]['steps']} steps, {runs[name]['wall_s']:.1f} s, "
@@ -196,6 +229,7 @@ def main(argv=None):
         ),
         "nu": args.nu,
         "t_end": args.t_end,
+        "test_filter_ratio": args.test_filter_ratio,
     }
     print(json.dumps(summary, indent=2))
     os.makedirs(os.path.dirname(args.out), exist_ok=True)

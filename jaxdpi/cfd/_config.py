@@ -45,6 +45,10 @@ class GasConfig:
         conserving, for LES validation; use with ``"ab2"``).
       time_scheme: ``"euler"`` (forward Euler, as jax-cfd) or ``"ab2"``
         (Adams–Bashforth 2 on the explicit terms; halves the diffusion limit).
+      test_filter_ratio: Δ̂/Δ assumed in the dynamic model's M_ij (default 2,
+        the support width of the ¼-½-¼ test filter; √6 ≈ 2.45 is the
+        second-moment-equivalent width of that filter, Lund, CTR Annual
+        Research Briefs 1997). Only for sensitivity studies.
       projections: penalise-and-project passes per step (≥ 1); a second pass
         removes most of the flow that the first projection pushes through the
         solid (see :func:`jaxdpi.cfd._step.step`).
@@ -60,6 +64,7 @@ class GasConfig:
     cg_tol: float = 1e-10
     cg_maxiter: int = 500
     dynamic_every: int = 4
+    test_filter_ratio: float = 2.0
     projections: int = 2
     advection: str = "van_leer"
     time_scheme: str = "euler"
@@ -85,6 +90,8 @@ class GasConfig:
             raise ValueError(f"time_scheme={self.time_scheme!r}: allowed {TIME_SCHEMES}")
         if self.projections < 1:
             raise ValueError(f"projections={self.projections}: must be >= 1")
+        if not self.test_filter_ratio > 1:
+            raise ValueError(f"test_filter_ratio={self.test_filter_ratio}: must be > 1")
         if self.dynamic_every < 1:
             raise ValueError(f"dynamic_every={self.dynamic_every}: must be >= 1")
         if min(self.shape) < 2:

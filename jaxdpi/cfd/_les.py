@@ -10,7 +10,8 @@ periodic boxes only — ``tests/cfd/test_cfd_adapter.py`` checks the two agree.
 Dynamic procedure: Germano et al., Phys. Fluids A 3 (1991) 1760, with Lilly's
 least-squares coefficient, Phys. Fluids A 4 (1992) 633:
 ``C² = ⟨L_ij M_ij⟩ / ⟨M_ij M_ij⟩``, ``L_ij = F(u_i u_j) − F(u_i) F(u_j)``,
-``M_ij = 2Δ² (F(|S| S_ij) − 4 |F(S)| F(S)_ij)``, test filter F of width 2Δ
+``M_ij = 2Δ² (F(|S| S_ij) − (Δ̂/Δ)² |F(S)| F(S)_ij)``, test filter F of width
+Δ̂ = 2Δ (``GasConfig.test_filter_ratio``)
 (trapezoidal ¼-½-¼ in each direction), ⟨·⟩ a further application of F (local
 averaging over the 27-cell neighbourhood).
 """
@@ -70,6 +71,7 @@ def lilly_coefficient(config: GasConfig, u):
     Returns ``(c2, s_norm)`` where ``s_norm`` is |S| at cell centres [1/s].
     """
     delta = config.spacing
+    ratio2 = config.test_filter_ratio**2  # (Δ̂/Δ)², 4 by default
     uc = jnp.stack(st.cell_velocity(config, u))
     sd = st.center_strain(config, u)
     s = jnp.stack([sd[k] for k in _PAIRS])
@@ -83,7 +85,7 @@ def lilly_coefficient(config: GasConfig, u):
     for k, (i, j) in enumerate(_PAIRS):
         weight = 1.0 if i == j else 2.0
         l_ij = uu_hat[k] - u_hat[i] * u_hat[j] - (trace if i == j else 0.0)
-        m_ij = 2 * delta**2 * (ss_hat[k] - 4 * s_hat_norm * s_hat[k])
+        m_ij = 2 * delta**2 * (ss_hat[k] - ratio2 * s_hat_norm * s_hat[k])
         lm = lm + weight * l_ij * m_ij
         mm = mm + weight * m_ij * m_ij
     lm, mm = filter_2delta(config, jnp.stack([lm, mm]))
