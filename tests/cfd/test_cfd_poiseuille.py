@@ -20,9 +20,14 @@ U_C = 2 * U_MEAN
 G = 4 * NU * U_C / R**2  # body acceleration that gives u_c [m/s²]
 
 
-def _developed_pipe(cells_across):
+def _developed_pipe(cells_across, dt_factor=1.0):
+    """(centreline error, pressure-drop error) of the developed flow.
+
+    ``dt_factor`` scales the default step (Courant 0.4 on u_c; experiments
+    only: the steady state of the per-step penalisation depends on ν Δt/h²).
+    """
     h = D / cells_across
-    dt = min(0.4 * h / U_C, 0.15 * h * h / NU)
+    dt = dt_factor * min(0.4 * h / U_C, 0.15 * h * h / NU)
     params = cfd.periodic_pipe(D, cells_across, nu=NU, rho=1.0, dt=dt)
     cfg = params.config
     state = cfd.init_state(params)

@@ -45,3 +45,25 @@ def test_poiseuille_refinement_to_24_cells():
     err_uc, err_dp = _developed_pipe(24)
     assert abs(err_uc) < 0.05 and abs(err_dp) < 0.05
     assert abs(err_uc) < abs(err_uc_8) and abs(err_dp) < abs(err_dp_8)
+
+
+@pytest.mark.slow
+def test_poiseuille_error_depends_on_nu_dt_over_h2_and_shrinks_at_fixed_value():
+    """Why the error is not monotone at the default step (GAS_NOTES, Poiseuille).
+
+    The per-step penalisation's steady state depends on ν Δt/h²; the default
+    Δt (Courant-limited, ∝ h) lets that grow ∝ cells across. At 16 cells,
+    halving Δt moves the effective wall inward (larger negative error); at a
+    fixed ν Δt/h² = 0.032 (16 cells default, 32 cells at Δt/2) the error
+    shrinks under refinement.
+    """
+    import sys
+
+    sys.path.insert(0, str(ROOT / "tests" / "cfd"))
+    from test_cfd_poiseuille import _developed_pipe
+
+    _, err_dp_16 = _developed_pipe(16)
+    _, err_dp_16_half = _developed_pipe(16, 0.5)
+    _, err_dp_32_half = _developed_pipe(32, 0.5)
+    assert err_dp_16_half < err_dp_16 < 0
+    assert abs(err_dp_32_half) < 0.5 * abs(err_dp_16)
