@@ -8,7 +8,9 @@
   better than the same coarse grid without a model.
 * Hagen–Poiseuille refinement (experiments/gas_poiseuille.py): at 24 cells
   across both errors stay within 5 % and below the 8-cell errors (the error
-  changes sign between 16 and 24 cells: recorded, not monotone).
+  changes sign between 16 and 24 cells: recorded, not monotone), and the
+  reason: the penalised wall's offset depends on ν Δt/h² (at a fixed value
+  the error shrinks under refinement).
 """
 
 import importlib.util
