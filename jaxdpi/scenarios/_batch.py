@@ -1,10 +1,9 @@
 """Batched state set-up and a damped rollout for the microscale scenarios.
 
-``Simulation.init_batch`` initialises every member on its own, so members whose lists
-get different capacities each compile the initial-force and overlap kernels (several
-seconds per distinct size on CPU). :func:`init_batch` instead initialises member 0,
-gives every member its lists, rebuilds them all in one batched call (growing the
-capacities to the largest need) and checks overlaps and forces batched: one compile.
+:func:`init_batch` initialises member 0, gives every member its lists with 2x head-room
+(wall lists sized for every particle), rebuilds them all in one batched call and checks
+overlaps and forces batched: one compile. (``Simulation.init_batch`` now does the same
+without the extra head-room.)
 """
 
 from __future__ import annotations
@@ -15,76 +14,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxdpi.dem import integrate
-from jaxdpi.dem.neighbors import _empty, _resize, build, overflowed, resize_wall_list
+from jaxdpi.dem.neighbors import _resize, build, resize_wall_list
 from jaxdpi.dem.simulation import Simulation, _max_relative_overlap
 
 _overlap_batch = jax.jit(jax.vmap(_max_relative_overlap, in_axes=(0, None)))
 _count_batch = jax.jit(jax.vmap(build, in_axes=(None, 0)))
-_build_batch = jax.jit(jax.vmap(build))
 HEADROOM = 2.0  # pair-list capacity = HEADROOM x the largest initial need + 32
 
 
-def _resize_stacked(pl, n, capacity, per_cell):
-    """``_resize`` for a list with a leading batch axis (host side).
-
-    (``neighbors.grow_until_fits(batched=True)`` vmaps ``_resize``, which converts traced
-    index arrays with numpy and fails; see MICRO_NOTES.md.)
-    """
-    b = pl.i.shape[0]
-    one = _empty(
-        n,
-        np.asarray(pl.query[0]),
-        np.asarray(pl.target[0]),
-        capacity=capacity,
-        half=pl.half,
-        method=pl.method,
-        cell_size=pl.cell_size,
-        per_cell=per_cell,
-        reach=pl.reach,
-        skin=pl.skin,
-        name=pl.name,
-        species_i=pl.species_i,
-        species_j=pl.species_j,
-    )
-    big = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (b,) + a.shape), one)
-    keep = min(capacity, pl.capacity)
-    return eqx.tree_at(
-        lambda p: (p.i, p.j, p.xi, p.roll),
-        big,
-        tuple(
-            getattr(big, f).at[:, :keep].set(getattr(pl, f)[:, :keep])
-            for f in ("i", "j", "xi", "roll")
-        ),
-    )
-
-
-class BatchSimulation(Simulation):
-    """A Simulation whose batched list growth works (see :func:`_resize_stacked`)."""
-
-    def rebuild(self, state, batched=False):
-        if not batched:
-            return super().rebuild(state, batched)
-        new = self._rebuild_batch(self.walls, state)
-        if not bool(np.any(np.asarray(new.overflow))):
-            return new
-        n = state.particles.x.shape[-2]
-        lists = []
-        for pl in state.pair_lists:
-            built = _build_batch(pl, state.particles)
-            while bool(np.any(np.asarray(overflowed(built)))):
-                cap = int(np.ceil(int(np.max(np.asarray(built.count))) * HEADROOM)) + 32
-                occ = int(np.max(np.asarray(built.max_occupancy)))
-                per_cell = (
-                    max(pl.per_cell, int(np.ceil(occ * HEADROOM)) + 1) if pl.method == "cell" else 1
-                )
-                pl = _resize_stacked(pl, n, max(cap, pl.capacity), per_cell)
-                built = _build_batch(pl, state.particles)
-            lists.append(pl)
-        state = eqx.tree_at(lambda s: s.pair_lists, state, tuple(lists))
-        # wall lists are sized to hold every particle by init_batch: they cannot overflow
-        return self._rebuild_batch(
-            self.walls, eqx.tree_at(lambda s: s.overflow, state, jnp.zeros_like(state.overflow))
-        )
+# The engine's batched list growth now works (per-member host resizes in
+# ``neighbors.grow_until_fits``), so the scenarios use the plain Simulation.
+BatchSimulation = Simulation
 
 
 def stack(trees):
