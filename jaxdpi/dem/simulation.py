@@ -29,7 +29,7 @@ from jaxdpi.dem.neighbors import (
 )
 from jaxdpi.dem.params import DEMConfig, DEMParams, validate_params
 from jaxdpi.dem.particles import Particles
-from jaxdpi.dem.timestep import check_time_step
+from jaxdpi.dem.timestep import advise, check_time_step
 from jaxdpi.io.checkpoint import load_state, save_state
 from jaxdpi.progress import Progress
 
@@ -130,10 +130,12 @@ class Simulation:
     ):
         self.params = DEMParams.create() if params is None else params
         validate_params(self.params)
-        self.timing = check_time_step(
-            dt if dt is not None else 1e-300, particles, self.params, max_speed
-        )
-        self.dt = float(self.timing["recommended_dt"] if dt is None else dt)
+        if dt is None:  # no step given: take the advisor's recommendation
+            self.timing = advise(particles, self.params, max_speed)
+            dt = self.timing["recommended_dt"]
+        else:
+            self.timing = check_time_step(dt, particles, self.params, max_speed)
+        self.dt = float(dt)
         if not overlap_tolerance >= 0:
             raise ValueError(f"overlap_tolerance must be >= 0, got {overlap_tolerance}")
         self.particles = particles
