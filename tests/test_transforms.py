@@ -116,3 +116,38 @@ def test_batched_run_with_rebuilds_at_different_times_matches_single_runs():
             np.asarray(out.particles.v[k]), np.asarray(single.particles.v), rtol=1e-10, atol=1e-12
         )
     assert float(out.particles.v[3, 0, 2]) > 0  # the fastest one has bounced
+
+
+def test_init_batch_headroom_presizes_lists_and_leaves_the_run_unchanged():
+    """``headroom`` only enlarges list capacities (padding), so a batched run must be
+    identical to the run from default-sized lists; a factor below 1 is refused."""
+    import pytest
+
+    from jaxdpi.dem import DEMConfig, PlaneWall, Simulation, make_particles
+
+    # four touching API in a row falling onto a cohesive wall: pair and wall lists
+    x = [[k * 2 * R_API * 0.999, 0.0, R_API + 5e-9] for k in range(4)]
+    p = make_particles(x, R_API, species=1, v=[[0.0, 0.0, -0.3]] * 4)
+    sim = Simulation(
+        p,
+        no_gravity_params(hamaker=1e-19, hamaker_wall=1e-19),
+        walls=(PlaneWall([0, 0, 0], [0, 0, 1], cohesive=True),),
+        config=DEMConfig(skin=2e-6),
+        dt=1e-9,
+    )
+    params = broadcast_params(sim.params, 3)
+    members = [sim.particles] * 3
+    plain = sim.init_batch(members, params)
+    roomy = sim.init_batch(members, params, headroom=3.0)
+    for a, b in zip(plain.pair_lists, roomy.pair_lists, strict=True):
+        need = int(np.max(np.asarray(a.count)))
+        assert b.i.shape[-1] >= 3 * need
+    for wl in roomy.wall_lists:
+        assert wl.idx.shape[-1] == sim.particles.x.shape[0]
+    out_plain = sim.run_batch(plain, 200, params)
+    out_roomy = sim.run_batch(roomy, 200, params)
+    np.testing.assert_array_equal(
+        np.asarray(out_plain.particles.x), np.asarray(out_roomy.particles.x)
+    )
+    with pytest.raises(ValueError, match="headroom"):
+        sim.init_batch(members, params, headroom=0.5)

@@ -19,12 +19,15 @@ from jaxdpi.dem import integrate
 from jaxdpi.dem.integrate import DEMState
 from jaxdpi.dem.neighbors import (
     _build_wall_jit,
+    _resize,
     allocate_pair_lists,
     allocate_wall_lists,
+    build,
     build_staged,
     grow_until_fits,
     grow_wall_until_fits,
     overflowed,
+    resize_wall_list,
     wall_overflowed,
 )
 from jaxdpi.dem.params import DEMConfig, DEMParams, validate_params
@@ -99,6 +102,8 @@ _REFRESH_BATCH = jax.jit(
 )
 _OVERLAP = jax.jit(_max_relative_overlap)
 _OVERLAP_BATCH = jax.jit(jax.vmap(_max_relative_overlap, in_axes=(0, None)))
+# the pair count each member would need with the given lists (for head-room sizing)
+_COUNT_BATCH = jax.jit(jax.vmap(build, in_axes=(None, 0)))
 
 
 class Simulation:
@@ -196,20 +201,35 @@ class Simulation:
         self._check_overlaps(state)
         return self._refresh(params, self.config, self.walls, state, self.dt)
 
-    def init_batch(self, particles_list, params_batch=None) -> DEMState:
-        """Stacked states for a batch: one Particles per member (same species layout).
+    def init_batch(self, particles_list, params_batch=None, headroom=None) -> DEMState:
+        """Stacked states for a batch: one Particles per member (same layout).
 
         Member 0 allocates the lists; one batched rebuild then sizes them for the most
         demanding member (one compilation for the whole batch).
+
+        Args:
+            particles_list: B ``Particles`` with equal shapes and species.
+            params_batch: ``DEMParams`` with a leading axis B (default: ``self.params``
+                broadcast).
+            headroom: optional factor >= 1. Pair lists are then allocated with
+                ``headroom`` x the largest initial need (+32 entries) and wall lists for
+                every particle, so batches whose members spread out (impacts, breakage)
+                rarely stop to grow their lists.
         """
         particles_list = list(particles_list)
-        ref = np.asarray(particles_list[0].species)
+        ref = particles_list[0]
         for k, p in enumerate(particles_list):
-            if not np.array_equal(np.asarray(p.species), ref):
-                raise ValueError(f"batch member {k} has a different species layout from member 0")
+            if p.x.shape != ref.x.shape or not np.array_equal(
+                np.asarray(p.species), np.asarray(ref.species)
+            ):
+                raise ValueError(f"batch member {k} has a different particle layout from member 0")
+        if headroom is not None and not headroom >= 1.0:
+            raise ValueError(f"headroom must be >= 1 (or None), got {headroom!r}")
         first = self.init_state(particles_list[0])
         size = len(particles_list)
         stacked_p = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *particles_list)
+        if headroom is not None:
+            first = self._presized(first, stacked_p, headroom)
         states = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (size,) + a.shape), first)
         states = eqx.tree_at(lambda s: (s.particles, s.x_build), states, (stacked_p, stacked_p.x))
         states = self.rebuild(states, batched=True)
@@ -226,6 +246,20 @@ class Simulation:
         if params_batch is None:
             params_batch = broadcast_params(self.params, size)
         return self._refresh_batch(params_batch, self.config, self.walls, states, self.dt)
+
+    @staticmethod
+    def _presized(state: DEMState, stacked_particles, headroom: float) -> DEMState:
+        """``state`` with pair lists sized ``headroom`` x the largest need over the
+        stacked members (+32, at most every pair) and wall lists for every particle."""
+        n = state.particles.x.shape[0]
+        lists = []
+        for pl in state.pair_lists:
+            need = int(np.max(np.asarray(_COUNT_BATCH(pl, stacked_particles).count)))
+            most = pl.query.shape[0] * pl.target.shape[0]
+            cap = min(int(np.ceil(need * headroom)) + 32, most if not pl.half else most // 2 + 1)
+            lists.append(_resize(pl, n, max(cap, 8), pl.per_cell))
+        walls = tuple(resize_wall_list(wl, n, n) for wl in state.wall_lists)
+        return eqx.tree_at(lambda s: (s.pair_lists, s.wall_lists), state, (tuple(lists), walls))
 
     def _check_overlaps(self, state):
         worst, where = self._overlap(state, self.walls)
