@@ -84,10 +84,15 @@ def machine() -> str:
     return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
 
 
-def table(results: dict, wall_s: float, command: str) -> str:
+def table(results: dict, wall_s: float, command: str, wall_note: str = "") -> str:
     """Markdown: DF/FPF per point and speed, N = 1 vs other N, 90 vs 45 deg."""
     pts = {k: v for k, v in results.items() if not k.startswith("_")}
-    lines = [f"Command: `{command}`  ", f"Machine: {machine()}  ", f"Wall time: {wall_s:.0f} s", ""]
+    lines = [
+        f"Command: `{command}`  ",
+        f"Machine: {machine()}  ",
+        f"Wall time: {wall_s:.0f} s{wall_note}",
+        "",
+    ]
     lines += [
         "| point | v_n (m/s) | DF mean | DF std | FPF mean | FPF std | FPF/DF | settled |",
         "|---|---|---|---|---|---|---|---|",
@@ -174,6 +179,35 @@ def formation_check(out: Path, seeds=(0, 1, 2), speeds=(0.5, 1.0)) -> str:
     return text
 
 
+def combine(folders, out: Path, argv) -> int:
+    """Table and figure of the points of several results files (names must not clash)."""
+    from jaxdpi import plot
+
+    merged: dict = {}
+    for folder in folders:
+        res = read_results(Path(folder) / "results.h5")
+        clash = sorted(set(merged) & {k for k in res if not k.startswith("_")})
+        if clash:
+            raise SystemExit(f"--combine: point(s) {clash} appear in more than one folder")
+        merged.update(res)
+    plot.fig4(merged, out / "fig4_df.png")
+    # wall time: the sum of the points' own recorded times (the runs were separate)
+    wall = sum(
+        float(d["attrs"].get("wall_time_s", 0.0))
+        for k, d in merged.items()
+        if not k.startswith("_")
+    )
+    text = table(
+        merged,
+        wall,
+        "python experiments/fig4_microscale.py " + " ".join(argv or sys.argv[1:]),
+        " (sum of the points' own wall times, each including its compilation)",
+    )
+    (out / "table.md").write_text(text)
+    print(text)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -185,9 +219,18 @@ def main(argv=None) -> int:
     ap.add_argument("--factors", type=int, nargs="+", help="override the coarsening factors")
     ap.add_argument("--tests", nargs="+", help="override the test types")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument(
+        "--combine",
+        nargs="+",
+        metavar="DIR",
+        help="no run: write table.md and fig4_df.png in --out from the results.h5 of "
+        "several output folders (e.g. sweeps split by coarsening factor)",
+    )
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.combine:
+        return combine(args.combine, out, argv)
     if args.formation_check:
         print(formation_check(out))
         return 0
