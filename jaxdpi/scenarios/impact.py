@@ -31,6 +31,13 @@ re-clustering long after the DF is fixed, which lowers FPF slowly; measured: at
 100-200 us). The batch stops when every member is settled, or at ``max_time``
 (members then report ``settled = False``).
 
+The defaults (DF unchanged over ``settle_checks`` = 5 checks, i.e. 50 us, and at least
+``min_after_contact`` = 100 us after contact) come from a measurement: with the former
+2 checks / 20 us, coarse agglomerates (N >= 10, wall 90 deg, 1 m/s) stopped at 40 us
+while API were still being knocked off by API-API collisions (N = 10, seeds 0-2: DF
+0.308 at 40 us, 0.436 at 110 us and the same at 270 us); N = 1 batches ran ~130 us
+and moved by <= 0.005 when run longer (experiments/MICROSCALE_NOTES.md).
+
 Escape rule (cost only). A lone detached API farther than ``escape_gap`` from every
 other interacting particle, receding from all of them (and, in wall tests, moving away
 from the wall) is set inactive: it keeps flying ballistically, still counts in DF/FPF
@@ -104,8 +111,8 @@ class ImpactSpec:
     angle_deg: float = 90.0
     approach_time: float = 2e-6
     check_every: float = 10e-6
-    settle_checks: int = 2
-    min_after_contact: float = 20e-6
+    settle_checks: int = 5
+    min_after_contact: float = 100e-6
     max_time: float = 300e-6
     dt: float = 2e-9
     skin: float = 2e-6
