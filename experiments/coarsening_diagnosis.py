@@ -1,46 +1,61 @@
 """Why does N = 10 give a different wall-impact DF than N = 1? (diagnostic)
 
-Runs wall-90 impacts at 1 m/s for N = 1 and N = 10 (same seeds) and reports, per N:
-the carrier's rebound speed (final v_z / impact speed), the DF of API that started in
-the bottom cap (within one API diameter of the wall plane at contact: they are
-sandwiched between carrier and wall) and of the rest, and the DF with the rolling
-torque model changed (--rolling none, --unscaled-rolling) or API-API interactions
-removed (--no-api-api).
+Runs wall-90 impacts (default 1 m/s) for the given coarsening factors (same seeds) and
+reports, per N and speed: DF and FPF (mean +- std over seeds), the carrier's rebound
+speed (final v_z / impact speed), the API that started in the bottom cap (within one
+API diameter of the wall plane at contact: they are sandwiched between carrier and
+wall) and the fraction of API no longer on the carrier by initial polar band. Options
+change the rolling torque model (--rolling none, --unscaled-rolling), remove API-API
+interactions (--no-api-api) or use Discrete Parcel Method agglomerates
+(--method parcel).
 
-Usage: python experiments/coarsening_diagnosis.py [--seeds 3] [--speed 1.0]
+Usage: python experiments/coarsening_diagnosis.py [--seeds 3] [--speeds 0.5 1.0]
+       [--factors 1 10] [--method parcel] [--json out.json]
 """
 
 import argparse
+import json
+import time
 
 import numpy as np
 
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates
 from jaxdpi.scenarios.impact import ImpactSpec, run_impacts
 
+BANDS = ((1.01, 0.5), (0.5, 0.0), (0.0, -0.5), (-0.5, -1.01))
+
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--speed", type=float, default=1.0)
+    ap.add_argument("--speed", type=float, default=None, help="one speed (same as --speeds V)")
+    ap.add_argument("--speeds", type=float, nargs="+", default=[1.0])
     ap.add_argument("--factors", type=int, nargs="+", default=[1, 10])
+    ap.add_argument("--method", default="representative", help="representative | parcel")
     ap.add_argument("--rolling", default="cdt", help="cdt | epsd2 | none")
     ap.add_argument("--unscaled-rolling", action="store_true")
     ap.add_argument("--no-api-api", action="store_true", help="remove API-API interactions")
+    ap.add_argument("--json", help="also write the per-run numbers to this JSON file")
     args = ap.parse_args(argv)
+    speeds = [args.speed] if args.speed is not None else list(args.speeds)
     imp = ImpactSpec(
         rolling_model=args.rolling,
         scale_rolling=not args.unscaled_rolling,
         api_api=not args.no_api_api,
     )
     print(
-        f"rolling_model={imp.rolling_model} scale_rolling={imp.scale_rolling} "
-        f"api_api={imp.api_api} speed={args.speed}"
+        f"method={args.method} rolling_model={imp.rolling_model} "
+        f"scale_rolling={imp.scale_rolling} api_api={imp.api_api} speeds={speeds}",
+        flush=True,
     )
+    record = {"args": vars(args), "runs": []}
     for factor in args.factors:
-        spec = AgglomerateSpec(factor=factor)
+        t0 = time.perf_counter()
+        spec = AgglomerateSpec(factor=factor, method=args.method)
         f = form_agglomerates(spec, range(args.seeds))
-        r = run_impacts(spec, imp, f.api_positions, [args.speed], keep_positions=True)
-        rebound = r.final_v[:, 0, 2] / args.speed
+        t1 = time.perf_counter()
+        r = run_impacts(spec, imp, f.api_positions, speeds, keep_positions=True)
+        t2 = time.perf_counter()
         pos = f.api_positions  # (S, n, 3) relative to the carrier
         low = np.array(
             [min(spec.carrier_radius, (-p[:, 2] + spec.sim_api_radius).max()) for p in pos]
@@ -48,23 +63,55 @@ def main(argv=None):
         # height of each API's bottom above the agglomerate's lowest point at contact
         height = pos[:, :, 2] - spec.sim_api_radius + low[:, None]
         bottom = height < 2 * spec.sim_api_radius
-        x = r.final_x
-        gap_c = (
-            np.linalg.norm(x[:, 1:] - x[:, :1], axis=-1) - spec.carrier_radius - spec.sim_api_radius
-        )
-        off = gap_c > 1e-9  # not on the carrier at the end (approximation of detached)
+        cos = -pos[:, :, 2] / np.linalg.norm(pos, axis=-1)
         print(
-            f"N={factor}: DF {r.df.mean():.3f} +- {r.df.std():.3f}; carrier rebound v_z/v = "
-            f"{rebound.mean():.3f} +- {rebound.std():.3f}; bottom-cap API per agglomerate "
-            f"{bottom.sum(1).mean():.1f} (off: {off[bottom].mean() if bottom.any() else float('nan'):.2f}); "
-            f"other API off: {off[~bottom].mean():.3f}; "
-            f"off by polar band (cos theta from -z: 1..0.5, 0.5..0, 0..-0.5, -0.5..-1): "
-            + ", ".join(
-                f"{off[(c <= hi) & (c > lo)].mean():.2f}"
-                for c in [-pos[:, :, 2] / np.linalg.norm(pos, axis=-1)]
-                for hi, lo in ((1.01, 0.5), (0.5, 0.0), (0.0, -0.5), (-0.5, -1.01))
-            )
+            f"N={factor} ({args.method}): formation {t1 - t0:.0f} s, impacts {t2 - t1:.0f} s "
+            f"(max {int(r.steps.max())} steps, settled {r.settled.mean():.2f})",
+            flush=True,
         )
+        for v in speeds:
+            sel = r.speed == v  # members are seed-major
+            x = r.final_x[sel]
+            rebound = r.final_v[sel, 0, 2] / v
+            gap_c = (
+                np.linalg.norm(x[:, 1:] - x[:, :1], axis=-1)
+                - spec.carrier_radius
+                - spec.sim_api_radius
+            )
+            off = gap_c > 1e-9  # not on the carrier at the end (approximation of detached)
+            bands = [float(off[(cos <= hi) & (cos > lo)].mean()) for hi, lo in BANDS]
+            df, fpf = r.df[sel], r.fpf[sel]
+            print(
+                f"  v={v}: DF {df.mean():.3f} +- {df.std():.3f}; FPF {fpf.mean():.3f} +- "
+                f"{fpf.std():.3f}; carrier rebound v_z/v = {rebound.mean():.3f} +- "
+                f"{rebound.std():.3f}; bottom-cap API per agglomerate {bottom.sum(1).mean():.1f} "
+                f"(off: {off[bottom].mean() if bottom.any() else float('nan'):.2f}); "
+                f"other API off: {off[~bottom].mean():.3f}; off by polar band "
+                f"(cos theta from -z: 1..0.5, 0.5..0, 0..-0.5, -0.5..-1): "
+                + ", ".join(f"{b:.2f}" for b in bands)
+                + "; API per band per agglomerate: "
+                + ", ".join(f"{((cos <= hi) & (cos > lo)).sum(1).mean():.1f}" for hi, lo in BANDS),
+                flush=True,
+            )
+            record["runs"].append(
+                {
+                    "factor": factor,
+                    "method": args.method,
+                    "speed": v,
+                    "df": df.tolist(),
+                    "fpf": fpf.tolist(),
+                    "rebound": rebound.tolist(),
+                    "off_by_band": bands,
+                    "bottom_cap_per_agglomerate": float(bottom.sum(1).mean()),
+                    "steps": r.steps[sel].tolist(),
+                    "settled": r.settled[sel].tolist(),
+                    "formation_s": t1 - t0,
+                    "impact_s": t2 - t1,
+                }
+            )
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(record, fh, indent=1)
 
 
 if __name__ == "__main__":
