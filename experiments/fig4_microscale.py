@@ -5,6 +5,7 @@ Usage::
     python experiments/fig4_microscale.py --out fig4_out            # paper-sized sweep
     python experiments/fig4_microscale.py --smoke --out /tmp/smoke   # tiny (tests)
     python experiments/fig4_microscale.py --formation-check --out fc # literal vs shortened
+    python experiments/fig4_microscale.py --formation-check --factor 10 --out fc  # for N = 10
 
 The full sweep is the paper's: 1 carrier (70 um) + 130 API (5 um), A = 1e-19 J,
 10 API configurations (seeds) per point, the four test types, normal speeds 0.2-1.0
@@ -132,16 +133,26 @@ def table(results: dict, wall_s: float, command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def formation_check(out: Path, seeds=(0, 1, 2), speeds=(0.5, 1.0)) -> str:
+def formation_check(
+    out: Path, seeds=(0, 1, 2), speeds=(0.5, 1.0), factor=1, method="representative"
+) -> str:
+    """Literal vs shortened formation for coarsening factor ``factor`` (and ``method``).
+
+    Writes ``formation_check.md`` (N = 1) or ``formation_check_N{factor}[_parcel].md``.
+    """
     from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates
     from jaxdpi.scenarios.impact import ImpactSpec, run_impacts
 
-    spec = AgglomerateSpec()
+    spec = AgglomerateSpec(factor=factor, method=method)
     rows = [
-        "| protocol | wall time (s) | landing steps | attached | API-carrier contacts | API-API contacts | mean overlap (nm) | DF at "
+        f"N = {factor} ({method}, {spec.n_sim} simulated API), seeds {list(seeds)}",
+        "",
+        "| protocol | wall time (s) | landing steps | attached | API-carrier contacts | API-API contacts | mean overlap (nm) | max API KE (J) | DF at "
+        + ", ".join(f"{v}" for v in speeds)
+        + " m/s | FPF at "
         + ", ".join(f"{v}" for v in speeds)
         + " m/s |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, kw in (
         ("shortened (2-20 nm, damped 4 us)", {}),
@@ -160,17 +171,28 @@ def formation_check(out: Path, seeds=(0, 1, 2), speeds=(0.5, 1.0)) -> str:
         wall = time.perf_counter() - t0
         r = run_impacts(spec, ImpactSpec(), f.api_positions, list(speeds))
         df = r.df.reshape(len(seeds), len(speeds))
+        fpf = r.fpf.reshape(len(seeds), len(speeds))
         s = f.stats
         rows.append(
             f"| {name} | {wall:.0f} | {int(s['landing_steps'].max())} | {s['attached'].mean():.3f} | "
             f"{s['api_carrier_contacts'].mean():.1f} | {s['api_api_contacts'].mean():.1f} | {1e9 * s['mean_overlap'].mean():.3f} | "
+            f"{s['max_api_ke'].max():.2g} | "
             + ", ".join(
                 f"{df[:, i].mean():.3f} +- {df[:, i].std():.3f}" for i in range(len(speeds))
+            )
+            + " | "
+            + ", ".join(
+                f"{fpf[:, i].mean():.3f} +- {fpf[:, i].std():.3f}" for i in range(len(speeds))
             )
             + " |"
         )
     text = "\n".join(rows) + "\n"
-    (out / "formation_check.md").write_text(text)
+    name = (
+        "formation_check"
+        if factor == 1 and method == "representative"
+        else (f"formation_check_N{factor}" + ("_parcel" if method == "parcel" else ""))
+    )
+    (out / f"{name}.md").write_text(text)
     return text
 
 
@@ -184,12 +206,21 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, help="override the seed count")
     ap.add_argument("--factors", type=int, nargs="+", help="override the coarsening factors")
     ap.add_argument("--tests", nargs="+", help="override the test types")
+    ap.add_argument(
+        "--factor", type=int, default=1, help="coarsening factor N for --formation-check"
+    )
+    ap.add_argument(
+        "--method",
+        default="representative",
+        help="representative | parcel (agglomerate type for --formation-check)",
+    )
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.formation_check:
-        print(formation_check(out))
+        seeds = tuple(range(args.seeds)) if args.seeds else (0, 1, 2)
+        print(formation_check(out, seeds=seeds, factor=args.factor, method=args.method))
         return 0
     cfg = ms.merge(SMOKE if args.smoke else FULL, {})
     if args.seeds:
