@@ -19,6 +19,8 @@ import time
 
 import numpy as np
 
+from jaxdpi import materials as mat
+from jaxdpi.dem import DEMParams
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates
 from jaxdpi.scenarios.impact import ImpactSpec, run_impacts
 
@@ -35,6 +37,13 @@ def main(argv=None):
     ap.add_argument("--rolling", default="cdt", help="cdt | epsd2 | none")
     ap.add_argument("--unscaled-rolling", action="store_true")
     ap.add_argument("--no-api-api", action="store_true", help="remove API-API interactions")
+    ap.add_argument(
+        "--mu-r-factor",
+        type=float,
+        default=1.0,
+        help="multiply the rolling friction coefficients (particle and wall) in the impacts "
+        "(formation keeps the paper's); 1/N with N = 1 mimics --unscaled-rolling at N",
+    )
     ap.add_argument("--json", help="also write the per-run numbers to this JSON file")
     args = ap.parse_args(argv)
     speeds = [args.speed] if args.speed is not None else list(args.speeds)
@@ -43,9 +52,11 @@ def main(argv=None):
         scale_rolling=not args.unscaled_rolling,
         api_api=not args.no_api_api,
     )
+    mu_r = mat.PAPER_MU_ROLLING * args.mu_r_factor
+    params = DEMParams.create(gravity=(0.0, 0.0, 0.0), mu_r=mu_r, mu_r_wall=mu_r)
     print(
         f"method={args.method} rolling_model={imp.rolling_model} "
-        f"scale_rolling={imp.scale_rolling} api_api={imp.api_api} speeds={speeds}",
+        f"scale_rolling={imp.scale_rolling} api_api={imp.api_api} mu_r={mu_r:.4g} speeds={speeds}",
         flush=True,
     )
     record = {"args": vars(args), "runs": []}
@@ -54,7 +65,7 @@ def main(argv=None):
         spec = AgglomerateSpec(factor=factor, method=args.method)
         f = form_agglomerates(spec, range(args.seeds))
         t1 = time.perf_counter()
-        r = run_impacts(spec, imp, f.api_positions, speeds, keep_positions=True)
+        r = run_impacts(spec, imp, f.api_positions, speeds, params=params, keep_positions=True)
         t2 = time.perf_counter()
         pos = f.api_positions  # (S, n, 3) relative to the carrier
         low = np.array(
