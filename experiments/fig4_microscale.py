@@ -154,6 +154,7 @@ def formation_check(
         + " m/s |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
+    formed = []
     for name, kw in (
         ("shortened (2-20 nm, damped 4 us)", {}),
         (
@@ -169,6 +170,7 @@ def formation_check(
         t0 = time.perf_counter()
         f = form_agglomerates(spec, list(seeds), **kw)
         wall = time.perf_counter() - t0
+        formed.append(f.api_positions)
         r = run_impacts(spec, ImpactSpec(), f.api_positions, list(speeds))
         df = r.df.reshape(len(seeds), len(speeds))
         fpf = r.fpf.reshape(len(seeds), len(speeds))
@@ -186,6 +188,21 @@ def formation_check(
             )
             + " |"
         )
+    # Same seed -> same random insertion directions in both protocols (the gap is drawn
+    # after the direction), so compare the final positions directly: for each API of the
+    # literal agglomerate, the distance to the nearest API of the shortened one.
+    near = [
+        np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1).min(axis=1)
+        for a, b in zip(formed[1], formed[0], strict=True)
+    ]
+    near = np.concatenate(near)
+    rows += [
+        "",
+        "Same seeds in both protocols: distance from each literal-protocol API to the nearest "
+        f"shortened-protocol API: median {1e9 * np.median(near):.3g} nm, 90th percentile "
+        f"{1e9 * np.quantile(near, 0.9):.3g} nm, max {1e9 * near.max():.3g} nm; fraction "
+        f"farther than 0.1 API radius: {np.mean(near > 0.1 * spec.sim_api_radius):.3f}",
+    ]
     text = "\n".join(rows) + "\n"
     name = (
         "formation_check"
