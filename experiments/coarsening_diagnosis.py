@@ -44,6 +44,12 @@ def main(argv=None):
         help="multiply the rolling friction coefficients (particle and wall) in the impacts "
         "(formation keeps the paper's); 1/N with N = 1 mimics --unscaled-rolling at N",
     )
+    ap.add_argument(
+        "--min-after-contact",
+        type=float,
+        default=None,
+        help="shortest run after contact (s), ImpactSpec default 20e-6",
+    )
     ap.add_argument("--json", help="also write the per-run numbers to this JSON file")
     args = ap.parse_args(argv)
     speeds = [args.speed] if args.speed is not None else list(args.speeds)
@@ -51,6 +57,7 @@ def main(argv=None):
         rolling_model=args.rolling,
         scale_rolling=not args.unscaled_rolling,
         api_api=not args.no_api_api,
+        **({} if args.min_after_contact is None else {"min_after_contact": args.min_after_contact}),
     )
     mu_r = mat.PAPER_MU_ROLLING * args.mu_r_factor
     params = DEMParams.create(gravity=(0.0, 0.0, 0.0), mu_r=mu_r, mu_r_wall=mu_r)
@@ -115,6 +122,8 @@ def main(argv=None):
                     "off_by_band": bands,
                     "bottom_cap_per_agglomerate": float(bottom.sum(1).mean()),
                     "steps": r.steps[sel].tolist(),
+                    "t_settled": r.t_settled[sel].tolist(),
+                    "t_end": r.t_end[sel].tolist(),
                     "settled": r.settled[sel].tolist(),
                     "formation_s": t1 - t0,
                     "impact_s": t2 - t1,
