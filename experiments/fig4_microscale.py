@@ -40,7 +40,7 @@ A = 1e-19 J, DF mean +- std):
 
 ``--formation-check`` (5 min 52 s): shortened vs literal formation give wall-90 DF
 0.213 +- 0.052 vs 0.238 +- 0.049 (0.5 m/s) and 0.715 +- 0.013 vs 0.710 +- 0.020
-(1 m/s). Analysis of the N dependence: MICRO_NOTES.md and coarsening_diagnosis.py.
+(1 m/s). Analysis of the N dependence: MICROSCALE_NOTES.md and coarsening_diagnosis.py.
 """
 
 from __future__ import annotations

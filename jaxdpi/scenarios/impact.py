@@ -104,7 +104,7 @@ class ImpactSpec:
             engine's while-loop runs until *every* member needs a list rebuild, so
             members that need one early idle; chunks shorter than the fastest
             member's rebuild interval (~500 steps at 1 m/s with a 2 um skin) keep the
-            batch in lock-step (measured: 0.47x -> see MICRO_NOTES.md).
+            batch in lock-step (measured: 0.47x -> see MICROSCALE_NOTES.md).
     """
 
     target: str = "wall"

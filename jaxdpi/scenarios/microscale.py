@@ -41,7 +41,7 @@ TEST_TYPES = {
     "agglomerate_45": ("agglomerate", 45.0),
 }
 
-# Default: finishes in about 10 min on a 2-core laptop CPU (see MICRO_NOTES.md).
+# Default: finishes in about 10 min on a 2-core laptop CPU (see MICROSCALE_NOTES.md).
 DEFAULT = {
     "agglomerate": {"n_api": 130, "method": "representative"},
     "sweep": {
