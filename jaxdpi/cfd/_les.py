@@ -36,24 +36,37 @@ def smagorinsky(config: GasConfig, u, cs):
     return (cs * config.spacing) ** 2 * st.strain_norm(s)
 
 
+def _filter_pass(q, axis: int, periodic: bool):
+    """One ¼-½-¼ pass along ``axis``; zero-gradient (or periodic) ghosts.
+
+    The interior and the two end planes are computed from slices of ``q`` and
+    joined once, instead of padding ``q`` and slicing the padded copy: XLA on
+    CPU materialised every padded copy (one per consumer) of the stacked
+    fields, and that memory traffic dominated the dynamic procedure. Same
+    arithmetic and order as padding, so the values are bit for bit the same.
+    """
+    n = q.shape[axis]
+
+    def take(a, b):
+        return st._take(q, axis, a, b)
+
+    below, above = (take(n - 1, n), take(0, 1)) if periodic else (take(0, 1), take(n - 1, n))
+    lo = 0.25 * below + 0.5 * take(0, 1) + 0.25 * take(1, 2)
+    mid = 0.25 * take(0, n - 2) + 0.5 * take(1, n - 1) + 0.25 * take(2, n)
+    hi = 0.25 * take(n - 2, n - 1) + 0.5 * take(n - 1, n) + 0.25 * above
+    return jnp.concatenate([lo, mid, hi], axis=axis)
+
+
 def filter_2delta(config: GasConfig, q):
     """Trapezoidal test filter of width 2Δ (¼, ½, ¼ per axis) on cell fields.
 
     ``q`` has shape ``(..., nx, ny, nz)`` (leading axes batch several fields).
     Zero-gradient ghosts at non-periodic box faces.
     """
-    # One batched pass with barriers: left to fuse, the nested filters of the
-    # dynamic procedure recompute their producers at every stencil point
-    # (measured ~10x slower on CPU).
     lead = q.ndim - 3
     for axis in range(3):
-        q = jax.lax.optimization_barrier(q)
-        ax = lead + axis
-        p = st.pad_center(q, ax, st.scalar_sides(config, axis), 1)
-        n = q.shape[ax]
-        q = 0.25 * st._take(p, ax, 0, n) + 0.5 * st._take(p, ax, 1, n + 1)
-        q = q + 0.25 * st._take(p, ax, 2, n + 2)
-    return jax.lax.optimization_barrier(q)
+        q = _filter_pass(q, lead + axis, config.periodic(axis))
+    return q
 
 
 _PAIRS = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
@@ -72,14 +85,19 @@ def lilly_coefficient(config: GasConfig, u):
     """
     delta = config.spacing
     ratio2 = config.test_filter_ratio**2  # (Δ̂/Δ)², 4 by default
-    uc = jnp.stack(st.cell_velocity(config, u))
+    uc = st.cell_velocity(config, u)
     sd = st.center_strain(config, u)
     s = jnp.stack([sd[k] for k in _PAIRS])
     s_norm = _norm(s)
-    uu = jnp.stack([uc[i] * uc[j] for i, j in _PAIRS])
-    filtered = filter_2delta(config, jnp.concatenate([s, uc, uu, s_norm * s]))
+    uu = [uc[i] * uc[j] for i, j in _PAIRS]
+    # One field at a time: stacking the 21 inputs into one array cost a full
+    # copy and slower passes (whole coefficient at 0.2 mm: 0.46 s against
+    # 0.69 s stacked and 1.98 s with the former padded filter, minima under
+    # load; values bit for bit the same).
+    fields = [*s, *uc, *uu, *(s_norm * s)]
+    filtered = [filter_2delta(config, f) for f in fields]
     s_hat, u_hat, uu_hat, ss_hat = filtered[:6], filtered[6:9], filtered[9:15], filtered[15:]
-    s_hat_norm = _norm(s_hat)
+    s_hat_norm = _norm(jnp.stack(s_hat))
     trace = sum(uu_hat[i] - u_hat[i] ** 2 for i in range(3)) / 3
     lm = mm = 0.0
     for k, (i, j) in enumerate(_PAIRS):
@@ -88,7 +106,7 @@ def lilly_coefficient(config: GasConfig, u):
         m_ij = 2 * delta**2 * (ss_hat[k] - ratio2 * s_hat_norm * s_hat[k])
         lm = lm + weight * l_ij * m_ij
         mm = mm + weight * m_ij * m_ij
-    lm, mm = filter_2delta(config, jnp.stack([lm, mm]))
+    lm, mm = filter_2delta(config, lm), filter_2delta(config, mm)
     # Double-where keeps gradients finite where ⟨MM⟩ = 0.
     ok = mm > 1e-300
     c2 = jnp.where(ok, lm / jnp.where(ok, mm, 1.0), 0.0)
