@@ -4,10 +4,11 @@ With φ = p Δt / ρ the corrected velocity u = u* − ∇φ satisfies the discr
 continuity equation when ``∇·(ε ∇φ) = ∇·(ε u*) + (ε^{n+1} − ε^n)/Δt``.
 
 * ε ≡ 1 (``config.variable_eps = False``): constant-coefficient Poisson
-  problem, solved directly by jax-cfd's fast diagonalisation
-  (``fast_diagonalization.pseudoinverse`` on the 1-D Laplacians that
-  ``array_utils.laplacian_matrix_w_boundaries`` builds for our pressure BCs:
-  Neumann at walls, Dirichlet at outlets, periodic).
+  problem, solved directly by fast diagonalisation on the 1-D Laplacians that
+  jax-cfd's ``array_utils.laplacian_matrix_w_boundaries`` builds for our
+  pressure BCs (Neumann at walls, Dirichlet at outlets, periodic), with the
+  eigenvectors of jax-cfd's ``fast_diagonalization.pseudoinverse`` applied
+  without transposes (:func:`laplacian_pinv`).
 * variable ε: conjugate gradients preconditioned by that same direct solve,
   wrapped in ``lax.custom_linear_solve`` so reverse-mode gradients are a second
   (adjoint) solve instead of a differentiated loop. With ε ≡ 1 the
@@ -39,20 +40,63 @@ def _laplacians(config: GasConfig):
     return tuple(np.asarray(m) for m in lap)
 
 
+@functools.lru_cache(maxsize=32)
+def _eigensystem(config: GasConfig):
+    """Eigenvectors of each 1-D Laplacian and the inverse of the summed eigenvalues.
+
+    As jax-cfd's ``fast_diagonalization.pseudoinverse`` builds them (``eigh``;
+    eigenvalues below 10 machine epsilon are dropped instead of inverted).
+    """
+    eigenvalues, eigenvectors = zip(*map(np.linalg.eigh, _laplacians(config)))
+    summed = functools.reduce(np.add.outer, eigenvalues)
+    cutoff = 10 * np.finfo(np.float64).eps
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inverse = np.where(abs(summed) > cutoff, 1 / summed, 0)
+    return eigenvectors, inverse
+
+
+def _contract(x, mat, axis):
+    """``out[..k..] = Σ_j mat[k, j] x[..j..]`` along ``axis`` of a 3-D array, axis order kept."""
+    shape = x.shape
+    if axis == 0:
+        return (mat @ x.reshape(shape[0], -1)).reshape(shape)
+    if axis == 2:
+        return (x.reshape(-1, shape[2]) @ mat.T).reshape(shape)
+    return jnp.einsum("ky,xyz->xkz", mat, x)
+
+
 def laplacian_pinv(config: GasConfig):
     """Direct pseudo-inverse of the constant-coefficient pressure Laplacian.
 
-    Built at trace time (not cached: jax-cfd's transform holds arrays that
-    must belong to the trace that uses them).
+    Fully periodic boxes: jax-cfd's circulant (real FFT) transform. Otherwise
+    the fast-diagonalisation method with the dense eigenvectors of
+    :func:`_eigensystem`, contracted axis by axis in place
+    (:func:`_contract`). jax-cfd's ``"matmul"`` implementation applies the
+    same matrices with ``tensordot`` over the leading axis, which cycles the
+    axes and made XLA on CPU transpose the right-hand side (with the
+    divergence that forms it) before every product; this order gives the same
+    values and halved the projection at 0.2 mm (0.10 s against 0.21 s, minima
+    under load). Built at trace time (the arrays must belong to the trace
+    that uses them).
     """
-    circulant = all(config.periodic(d) for d in range(3))
-    return jc.fast_diagonalization.pseudoinverse(
-        list(_laplacians(config)),
-        np.float64,
-        hermitian=True,
-        circulant=circulant,
-        implementation=None if circulant else "matmul",
-    )
+    if all(config.periodic(d) for d in range(3)):
+        return jc.fast_diagonalization.pseudoinverse(
+            list(_laplacians(config)), np.float64, hermitian=True, circulant=True
+        )
+    vectors, inverse = _eigensystem(config)
+    vectors = [jnp.asarray(v) for v in vectors]
+    inverse = jnp.asarray(inverse)
+
+    def apply(rhs):
+        out = rhs
+        for axis, v in enumerate(vectors):
+            out = _contract(out, v.T, axis)
+        out = out * inverse
+        for axis, v in enumerate(vectors):
+            out = _contract(out, v, axis)
+        return out
+
+    return apply
 
 
 def weighted_laplacian(config: GasConfig, eps_faces, phi):

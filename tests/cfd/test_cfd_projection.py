@@ -15,6 +15,7 @@ import pytest
 
 from jaxdpi import cfd
 from jaxdpi.cfd import _geometry as geo
+from jaxdpi.cfd import _jaxcfd as jc
 from jaxdpi.cfd import _pressure
 from jaxdpi.cfd import _staggered as st
 
@@ -85,6 +86,43 @@ def test_eps_one_reduces_to_incompressible_projection(box):
     )
     for a, b in zip(u_var, u_dir, strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-9)
+
+
+SOLVER_BOXES = {
+    **BOXES,
+    "screen-haler": (("outlet", "wall"), ("wall", "wall"), ("wall", "wall")),
+    "periodic pipe": (("periodic", "periodic"), ("wall", "wall"), ("wall", "wall")),
+    "closed": (("wall", "wall"),) * 3,
+    "two outlets": (("outlet", "outlet"), ("wall", "outlet"), ("wall", "wall")),
+}
+
+
+@pytest.mark.parametrize("shape", [SHAPE, (9, 7, 5)])
+@pytest.mark.parametrize("box", list(SOLVER_BOXES))
+def test_direct_solve_matches_jax_cfd_pseudoinverse(box, shape):
+    """The reordered dense transforms give the former solver's solution to round-off.
+
+    The former solver is jax-cfd's pseudo-inverse called as before (dense
+    ``"matmul"`` transforms, real FFT for a fully periodic box).
+    """
+    cfg = cfd.GasConfig(shape=shape, spacing=H, bc=SOLVER_BOXES[box], model="none")
+    circulant = all(cfg.periodic(d) for d in range(3))
+    reference = jc.fast_diagonalization.pseudoinverse(
+        list(_pressure._laplacians(cfg)),
+        np.float64,
+        hermitian=True,
+        circulant=circulant,
+        implementation=None if circulant else "matmul",
+    )
+    rhs = _pressure._remove_mean(cfg, jax.random.normal(jax.random.PRNGKey(3), shape))
+    phi = jax.jit(lambda r: _pressure.solve_phi(cfg, None, r))(rhs)
+    expected = reference(rhs)
+    np.testing.assert_allclose(
+        np.asarray(phi), np.asarray(expected), rtol=0, atol=1e-12 * float(jnp.abs(expected).max())
+    )
+    # and the Laplacian of φ gives back the right-hand side
+    lap = _pressure.weighted_laplacian(cfg, (1.0, 1.0, 1.0), phi)
+    np.testing.assert_allclose(np.asarray(lap), np.asarray(rhs), rtol=0, atol=1e-9)
 
 
 def test_step_with_prescribed_eps_and_particle_force():
