@@ -19,7 +19,15 @@ least-squares C_s = sqrt(ΣLM/ΣMM) over the LES run. Reference for the
 expected range C_s ≈ 0.1–0.25: Germano et al. 1991, Lilly 1992, Pope,
 *Turbulent Flows* (2000) §13.4.
 
+The fine run also records the low-pass energy for every size in
+``--lowpass`` (default: the coarse size), its shell-averaged spectrum E(k) at
+t = 0, t_end/2 and t_end, and its resolution k_max η with k_max = n/2 and
+η = (ν³/ε)^¼ at the largest ε = −dE/dt of the run, so one expensive
+reference (e.g. 128³ with ``--only-fine``) serves several coarse grids
+through ``--reuse``.
+
 Usage: python experiments/gas_decaying_turbulence.py [--fine 64] [--coarse 16] [--t-end 2]
+       [--nu 0.01] [--k0 3] [--lowpass 16 32] [--only-fine] [--reuse OLD.json]
 """
 
 from __future__ import annotations
@@ -91,8 +99,33 @@ def lowpass_energy(u, n_coarse):
     return 0.5 * float(total)
 
 
+def shell_spectrum(u):
+    """Shell-averaged energy spectrum E(k), k = 1 … n/2 (Σ_k E(k) ≈ kinetic energy).
+
+    ``u``: the 3 face arrays of an n³ periodic grid (each treated as a
+    periodic sample of its component; the staggering only shifts phases).
+    """
+    n = np.asarray(u[0]).shape[0]
+    k = np.fft.fftfreq(n, 1.0 / n)
+    kk = np.sqrt(sum(g**2 for g in np.meshgrid(k, k, k, indexing="ij")))
+    dens = sum(np.abs(np.fft.fftn(np.asarray(c))) ** 2 for c in u) / n**6
+    shell = np.rint(kk).astype(int).ravel()
+    e = np.bincount(shell, weights=0.5 * dens.ravel(), minlength=n)
+    return e[1 : n // 2 + 1].tolist()
+
+
 def simulate(
-    n, model, coeff, nu, t_end, n_out=20, advection="central", n_coarse=None, ratio=2.0
+    n,
+    model,
+    coeff,
+    nu,
+    t_end,
+    n_out=20,
+    advection="central",
+    n_coarse=None,
+    ratio=2.0,
+    lowpass_sizes=(),
+    spectra=False,
 ):
     h = L / n
     faces = sample_faces(coeff, n)
@@ -112,18 +145,26 @@ def simulate(
     state = cfd.init_state(params, u0)
     times, energy, cs_mean, cs_global = [0.0], [kinetic_energy(state.u)], [], []
     lowpass = [lowpass_energy(state.u, n_coarse)] if n_coarse else []
+    by_n = {str(m): [lowpass_energy(state.u, m)] for m in lowpass_sizes}
+    spec = {"0": shell_spectrum(state.u)} if spectra else {}
     t0 = time.perf_counter()
-    for _ in range(n_out):
+    for k_out in range(n_out):
         state = cfd.advance_jit(params, state, n_steps // n_out)
         times.append(float(state.t))
         energy.append(kinetic_energy(state.u))
         if n_coarse:
             lowpass.append(lowpass_energy(state.u, n_coarse))
+        for m in lowpass_sizes:
+            by_n[str(m)].append(lowpass_energy(state.u, m))
+        if spectra and (k_out + 1) in (n_out // 2, n_out):
+            spec[str(k_out + 1)] = shell_spectrum(state.u)
         if model == "dynamic":
             c2, _ = _les.lilly_coefficient(cfg, state.u)
             cs_mean.append(float(np.sqrt(max(float(jnp.mean(c2)), 0.0))))
             cs_global.append(_global_cs(cfg, state.u))
     wall = time.perf_counter() - t0
+    eps = -np.gradient(np.asarray(energy), np.asarray(times))
+    eta = (nu**3 / eps.max()) ** 0.25
     return {
         "n": n,
         "model": model,
@@ -133,6 +174,11 @@ def simulate(
         "t": times,
         "ke": energy,
         "ke_lowpass": lowpass,
+        "ke_lowpass_by_n": by_n,
+        "spectra": spec,  # output index (of n_out) -> E(k), k = 1 … n/2
+        "eps_max": float(eps.max()),
+        "t_eps_max": float(times[int(eps.argmax())]),
+        "kmax_eta": float(n / 2 * eta),
         "cs_mean": cs_mean,
         "cs_global": cs_global,
     }
@@ -170,6 +216,17 @@ def main(argv=None):
     ap.add_argument("--fine", type=int, default=64)
     ap.add_argument("--coarse", type=int, default=16)
     ap.add_argument("--nu", type=float, default=0.01)
+    ap.add_argument("--k0", type=float, default=3.0, help="peak wavenumber of the initial spectrum")
+    ap.add_argument(
+        "--lowpass",
+        type=int,
+        nargs="*",
+        default=None,
+        help="coarse sizes whose low-pass energy the fine run records (default: --coarse)",
+    )
+    ap.add_argument(
+        "--only-fine", action="store_true", help="run only the fine reference and save it"
+    )
     ap.add_argument("--t-end", type=float, default=2.0)
     ap.add_argument("--out", default=os.path.join(RESULTS, "gas_decaying_turbulence.json"))
     ap.add_argument(
@@ -180,39 +237,57 @@ def main(argv=None):
     )
     ap.add_argument(
         "--reuse",
-        help="take the 'fine' and 'nomodel' runs from this earlier output (same "
-        "--fine/--coarse/--nu/--t-end; they do not depend on the model settings)",
+        help="take the 'fine' run (same --fine/--nu/--t-end/--k0, holding the low-pass "
+        "energy of --coarse) and, if it has the same --coarse, the 'nomodel' run from this "
+        "earlier output; neither depends on the model settings",
     )
     args = ap.parse_args(argv)
-    coeff = random_modes(args.fine)
+    lowpass_sizes = sorted(set(args.lowpass or []) | {args.coarse})
+    coeff = random_modes(args.fine, k0=args.k0)
     runs = {}
     if args.reuse:
         with open(args.reuse) as f:
             old = json.load(f)
-        assert old["summary"]["nu"] == args.nu and old["summary"]["t_end"] == args.t_end
-        for name, n in (("nomodel", args.coarse), ("fine", args.fine)):
-            assert old["runs"][name]["n"] == n, (name, old["runs"][name]["n"], n)
-            runs[name] = old["runs"][name]
-    for name, n, model in (
-        ("les", args.coarse, "dynamic"),
-        ("nomodel", args.coarse, "none"),
-        ("fine", args.fine, "none"),
-    ):
+        s_old = old["summary"]
+        assert s_old["nu"] == args.nu and s_old["t_end"] == args.t_end, s_old
+        assert s_old.get("k0", 3.0) == args.k0, s_old
+        fine = dict(old["runs"]["fine"])
+        assert fine["n"] == args.fine, (fine["n"], args.fine)
+        if str(args.coarse) in fine.get("ke_lowpass_by_n", {}):
+            fine["ke_lowpass"] = fine["ke_lowpass_by_n"][str(args.coarse)]
+        else:  # older files: ke_lowpass holds their own --coarse
+            assert old["runs"]["nomodel"]["n"] == args.coarse, "fine run lacks this low-pass"
+        runs["fine"] = fine
+        if "nomodel" in old["runs"] and old["runs"]["nomodel"]["n"] == args.coarse:
+            runs["nomodel"] = old["runs"]["nomodel"]
+    todo = [("fine", args.fine, "none")]
+    if not args.only_fine:
+        todo = [("les", args.coarse, "dynamic"), ("nomodel", args.coarse, "none")] + todo
+    for name, n, model in todo:
         if name in runs:
             continue
+        fine = name == "fine"
         runs[name] = simulate(
             n,
             model,
             coeff,
             args.nu,
             args.t_end,
-            n_coarse=args.coarse if name == "fine" else None,
+            n_coarse=args.coarse if fine else None,
             ratio=args.test_filter_ratio,
+            lowpass_sizes=lowpass_sizes if fine else (),
+            spectra=fine,
         )
         print(
             f"{name}: {n}^3 {model}, {runs[name]['steps']} steps, {runs[name]['wall_s']:.1f} s, "
-            f"KE {runs[name]['ke'][0]:.4f} -> {runs[name]['ke'][-1]:.4f}"
+            f"KE {runs[name]['ke'][0]:.4f} -> {runs[name]['ke'][-1]:.4f}, "
+            f"k_max eta {runs[name]['kmax_eta']:.3f}",
+            flush=True,
         )
+    if args.only_fine:
+        summary = {"nu": args.nu, "t_end": args.t_end, "k0": args.k0}
+        _save(args.out, summary, runs)
+        return summary
     summary = {
         "les_rms_dev_from_fine": rms_deviation(runs["les"], runs["fine"]),
         "nomodel_rms_dev_from_fine": rms_deviation(runs["nomodel"], runs["fine"]),
@@ -227,17 +302,30 @@ def main(argv=None):
         "cs_global_second_half": float(
             np.mean(runs["les"]["cs_global"][len(runs["les"]["cs_global"]) // 2 :])
         ),
+        "coarse": args.coarse,
+        "fine": args.fine,
+        "fine_lowpass_fraction_end": runs["fine"]["ke_lowpass"][-1] / runs["fine"]["ke"][-1],
+        "fine_kmax_eta": runs["fine"].get("kmax_eta"),
+        "les_ke_end": runs["les"]["ke"][-1],
+        "nomodel_ke_end": runs["nomodel"]["ke"][-1],
+        "fine_ke_end": runs["fine"]["ke"][-1],
+        "fine_lowpass_end": runs["fine"]["ke_lowpass"][-1],
         "nu": args.nu,
         "t_end": args.t_end,
+        "k0": args.k0,
         "test_filter_ratio": args.test_filter_ratio,
     }
     print(json.dumps(summary, indent=2))
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    tmp = args.out + ".tmp"
+    _save(args.out, summary, runs)
+    return summary
+
+
+def _save(path, summary, runs):
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = path + ".tmp"
     with open(tmp, "w") as f:
         json.dump({"summary": summary, "runs": runs}, f, indent=1)
-    os.replace(tmp, args.out)
-    return summary
+    os.replace(tmp, path)
 
 
 if __name__ == "__main__":

@@ -11,13 +11,14 @@ arrays, so ``jax.jit``, ``jax.vmap`` and ``jax.grad`` apply to any of them.
 """
 
 from jaxdpi.cfd._config import GasConfig
-from jaxdpi.cfd._geometry import ScreenHaler
+from jaxdpi.cfd._geometry import ScreenHaler, StraightPipe
 from jaxdpi.cfd._setup import (
     check_time_step,
     periodic_box,
     periodic_pipe,
     safe_time_step,
     screen_haler,
+    straight_pipe,
 )
 from jaxdpi.cfd._step import (
     GasForcing,
@@ -37,6 +38,7 @@ __all__ = [
     "GasParams",
     "GasState",
     "ScreenHaler",
+    "StraightPipe",
     "advance",
     "advance_jit",
     "check_time_step",
@@ -48,4 +50,5 @@ __all__ = [
     "safe_time_step",
     "screen_haler",
     "step",
+    "straight_pipe",
 ]

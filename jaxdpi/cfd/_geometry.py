@@ -68,6 +68,33 @@ def pipe_sdf(radius, y0, z0):
     return sdf
 
 
+@dataclasses.dataclass(frozen=True)
+class StraightPipe:
+    """A straight round pipe along x with an inlet and an outlet, lengths in m.
+
+    The pipe's axis is the line y = z = 0; its inlet disk lies on the box face
+    x = 0 and its outlet on the box face x = ``length`` (validation case:
+    Hagen–Poiseuille flow behind a uniform-velocity inlet).
+    """
+
+    diameter: float = 1.0
+    length: float = 10.0
+
+    def sdf(self, x, y, z):
+        """Signed distance [m] (< 0 in the gas) at points of any common shape."""
+        return np.hypot(y, z) - 0.5 * self.diameter + 0.0 * x
+
+    def box(self, spacing: float, margin_cells: int = 2):
+        """(shape, origin) of the box: ``length`` along x, the pipe plus
+        ``margin_cells`` of solid on each side across (the cell count across is
+        rounded up to an even number so that the axis falls on cell faces)."""
+        n_len = int(round(self.length / spacing))
+        n_across = int(np.ceil(self.diameter / spacing - 1e-9)) + 2 * margin_cells
+        n_across += n_across % 2
+        half = 0.5 * n_across * spacing
+        return (n_len, n_across, n_across), (0.0, -half, -half)
+
+
 # --- screen-haler (PHYSICS.md §6) ---------------------------------------
 
 

@@ -214,6 +214,77 @@ def periodic_pipe(
     )
 
 
+def straight_pipe(
+    cells_across,
+    *,
+    geometry: geo.StraightPipe | None = None,
+    mean_speed=1.0,
+    nu=0.01,
+    rho=1.0,
+    dt=None,
+    t_ramp=None,
+    model="none",
+    margin_cells=2,
+):
+    """A straight round pipe with a uniform-velocity inlet and a pressure outlet.
+
+    Uses the screen-haler's boundary machinery: the inlet is the open part of
+    the ``x = 0`` wall box face (speed ``mean_speed`` scaled so that the
+    discrete inlet flux is exactly ``mean_speed · π D²/4``), the outlet is the
+    ``x = length`` box face (zero-gradient velocity, p = 0), and the pipe wall
+    is the penalised indicator of :class:`~jaxdpi.cfd._geometry.StraightPipe`
+    with ``margin_cells`` of solid to the wall box faces.
+
+    Args:
+      cells_across: pipe diameter in cells (≥ 8); the spacing is D / cells_across.
+      geometry: a :class:`StraightPipe` (default D = 1 m, length 10 m).
+      mean_speed: bulk speed U = Q / (π D²/4) [m/s]; Re = U D / ν.
+      nu, rho: kinematic viscosity [m²/s] and density [kg/m³].
+      dt: time step [s]; ``None`` picks Courant 0.4 on the laminar centreline
+        speed 2U, capped by ν Δt/h² ≤ 0.15.
+      t_ramp: inlet ramp time [s] from rest (``None``: 10 steps).
+      model: sub-grid model (``"none"`` for laminar validation).
+    Returns:
+      :class:`GasParams`; ``inlet_peak`` is the inlet face speed [m/s].
+    Raises:
+      ValueError naming the parameter (fewer than 8 cells across, Δt over the
+      CFL or diffusion limit, non-positive speed).
+    """
+    geom = geometry or geo.StraightPipe()
+    check_positive("mean_speed", mean_speed)
+    check_positive("cells_across", cells_across)
+    h = geom.diameter / cells_across
+    check_resolution(h, geom.diameter)
+    shape, origin = geom.box(h, margin_cells)
+    bc = (("wall", "outlet"), ("wall", "wall"), ("wall", "wall"))
+    config = GasConfig(shape=shape, spacing=h, origin=origin, bc=bc, inlet=(0, 0), model=model)
+    chi, chi_c = geo.indicators(config, geom.sdf)
+    profile = geo.inlet_profile(config, geom.sdf)
+    check_flow_path(config, chi_c, profile)
+    q = mean_speed * np.pi * geom.diameter**2 / 4
+    peak = q / (float(profile.sum()) * h * h)
+    if dt is None:
+        dt = min(0.4 * h / (2 * mean_speed), 0.15 * h * h / nu)
+    check_positive("dt", dt)
+    check_time_step(dt, h, peak, nu)
+    if t_ramp is None:
+        t_ramp = 10 * dt
+    check_positive("t_ramp", t_ramp)
+    return _params(
+        config,
+        chi,
+        chi_c,
+        profile,
+        rho=rho,
+        nu=nu,
+        dt=dt,
+        eta=1e-6 * dt,
+        rate=peak / t_ramp,
+        peak=peak,
+        cs=0.17,
+    )
+
+
 def periodic_box(
     shape,
     spacing,
