@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "cfd"))
 
-from test_cfd_poiseuille import D, NU, U_C, _developed_pipe  # noqa: E402
+from test_cfd_poiseuille import NU, U_C, D, _developed_pipe  # noqa: E402
 
 from jaxdpi import cfd  # noqa: E402
 
