@@ -225,6 +225,13 @@ def main(argv=None):
         help="coarse sizes whose low-pass energy the fine run records (default: --coarse)",
     )
     ap.add_argument(
+        "--modes",
+        type=int,
+        default=None,
+        help="grid size on which the random initial modes are drawn (default --fine); "
+        "e.g. --fine 96 --modes 128 starts from the 128³ reference's field",
+    )
+    ap.add_argument(
         "--only-fine", action="store_true", help="run only the fine reference and save it"
     )
     ap.add_argument("--t-end", type=float, default=2.0)
@@ -243,7 +250,8 @@ def main(argv=None):
     )
     args = ap.parse_args(argv)
     lowpass_sizes = sorted(set(args.lowpass or []) | {args.coarse})
-    coeff = random_modes(args.fine, k0=args.k0)
+    modes = args.modes or args.fine
+    coeff = random_modes(modes, k0=args.k0)
     runs = {}
     if args.reuse:
         with open(args.reuse) as f:
@@ -251,6 +259,7 @@ def main(argv=None):
         s_old = old["summary"]
         assert s_old["nu"] == args.nu and s_old["t_end"] == args.t_end, s_old
         assert s_old.get("k0", 3.0) == args.k0, s_old
+        assert s_old.get("modes", s_old.get("fine", args.fine)) == modes, (s_old, modes)
         fine = dict(old["runs"]["fine"])
         assert fine["n"] == args.fine, (fine["n"], args.fine)
         if str(args.coarse) in fine.get("ke_lowpass_by_n", {}):
@@ -285,7 +294,13 @@ def main(argv=None):
             flush=True,
         )
     if args.only_fine:
-        summary = {"nu": args.nu, "t_end": args.t_end, "k0": args.k0}
+        summary = {
+            "nu": args.nu,
+            "t_end": args.t_end,
+            "k0": args.k0,
+            "fine": args.fine,
+            "modes": modes,
+        }
         _save(args.out, summary, runs)
         return summary
     summary = {
@@ -313,6 +328,7 @@ def main(argv=None):
         "nu": args.nu,
         "t_end": args.t_end,
         "k0": args.k0,
+        "modes": modes,
         "test_filter_ratio": args.test_filter_ratio,
     }
     print(json.dumps(summary, indent=2))
