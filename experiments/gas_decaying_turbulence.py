@@ -243,35 +243,54 @@ def main(argv=None):
         help="Δ̂/Δ in the dynamic model's M_ij (sensitivity study; default 2)",
     )
     ap.add_argument(
+        "--skip-fine",
+        action="store_true",
+        help="run only the coarse runs and save them (combine later with --reuse)",
+    )
+    ap.add_argument(
         "--reuse",
-        help="take the 'fine' run (same --fine/--nu/--t-end/--k0, holding the low-pass "
-        "energy of --coarse) and, if it has the same --coarse, the 'nomodel' run from this "
-        "earlier output; neither depends on the model settings",
+        nargs="+",
+        default=(),
+        help="earlier outputs (same --nu/--t-end/--k0/--modes) to take runs from: the "
+        "'fine' run (same --fine, holding the low-pass energy of --coarse) and the "
+        "'nomodel' run of the same --coarse; neither depends on the model settings, so "
+        "only the LES run is recomputed (unless --reuse-les)",
+    )
+    ap.add_argument(
+        "--reuse-les",
+        action="store_true",
+        help="also take the 'les' run (same --coarse and --test-filter-ratio) from --reuse",
     )
     args = ap.parse_args(argv)
     lowpass_sizes = sorted(set(args.lowpass or []) | {args.coarse})
     modes = args.modes or args.fine
     coeff = random_modes(modes, k0=args.k0)
     runs = {}
-    if args.reuse:
-        with open(args.reuse) as f:
+    for path in args.reuse:
+        with open(path) as f:
             old = json.load(f)
         s_old = old["summary"]
         assert s_old["nu"] == args.nu and s_old["t_end"] == args.t_end, s_old
         assert s_old.get("k0", 3.0) == args.k0, s_old
         assert s_old.get("modes", s_old.get("fine", args.fine)) == modes, (s_old, modes)
-        fine = dict(old["runs"]["fine"])
-        assert fine["n"] == args.fine, (fine["n"], args.fine)
-        if str(args.coarse) in fine.get("ke_lowpass_by_n", {}):
-            fine["ke_lowpass"] = fine["ke_lowpass_by_n"][str(args.coarse)]
-        else:  # older files: ke_lowpass holds their own --coarse
-            assert old["runs"]["nomodel"]["n"] == args.coarse, "fine run lacks this low-pass"
-        runs["fine"] = fine
-        if "nomodel" in old["runs"] and old["runs"]["nomodel"]["n"] == args.coarse:
-            runs["nomodel"] = old["runs"]["nomodel"]
+        old_runs = old["runs"]
+        if "fine" in old_runs and old_runs["fine"]["n"] == args.fine:
+            fine = dict(old_runs["fine"])
+            if str(args.coarse) in fine.get("ke_lowpass_by_n", {}):
+                fine["ke_lowpass"] = fine["ke_lowpass_by_n"][str(args.coarse)]
+            else:  # older files: ke_lowpass holds their own --coarse
+                assert old_runs["nomodel"]["n"] == args.coarse, "fine run lacks this low-pass"
+            runs["fine"] = fine
+        if "nomodel" in old_runs and old_runs["nomodel"]["n"] == args.coarse:
+            runs["nomodel"] = old_runs["nomodel"]
+        if args.reuse_les and "les" in old_runs and old_runs["les"]["n"] == args.coarse:
+            assert s_old.get("test_filter_ratio", 2.0) == args.test_filter_ratio, s_old
+            runs["les"] = old_runs["les"]
     todo = [("fine", args.fine, "none")]
     if not args.only_fine:
         todo = [("les", args.coarse, "dynamic"), ("nomodel", args.coarse, "none")] + todo
+    if args.skip_fine:
+        todo = todo[:-1]
     for name, n, model in todo:
         if name in runs:
             continue
@@ -293,13 +312,15 @@ def main(argv=None):
             f"k_max eta {runs[name]['kmax_eta']:.3f}",
             flush=True,
         )
-    if args.only_fine:
+    if args.only_fine or args.skip_fine:
         summary = {
             "nu": args.nu,
             "t_end": args.t_end,
             "k0": args.k0,
             "fine": args.fine,
             "modes": modes,
+            "coarse": args.coarse,
+            "test_filter_ratio": args.test_filter_ratio,
         }
         _save(args.out, summary, runs)
         return summary
