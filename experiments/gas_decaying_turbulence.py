@@ -10,7 +10,9 @@ three runs through the same ``step`` function:
 
 All runs use central advection with Adams–Bashforth 2 (the van Leer limiter
 alone dissipates as much as the model on coarse grids). Recorded
-runs: 16³ and 32³ (results/gas_decaying_turbulence_{16,32}.json).
+runs: 16³ and 32³ (results/gas_decaying_turbulence_{16,32}.json); at
+ν = 0.004 with 96³ and 128³ references started from the same 128³ field
+(results/gas_decaying_turbulence_nu004_*.json, GAS_VALIDATION_NOTES.md).
 
 Recorded (``--out``, default experiments/results/gas_decaying_turbulence.json): kinetic energy
 histories, their RMS relative deviation from the fine run, and the dynamic
