@@ -18,29 +18,31 @@ the wall time and the machine).
 0.001-0.5 um from the carrier, no damping, 0.7 ms) and with jaxdpi's shortened one
 and compares contact statistics and the wall-90 DF at two speeds.
 
-Recorded results (2-core x86_64 CPU shared with other jobs, JAX 0.10.1 CPU, float64).
-The full mode has NOT been run yet. Measured with the same sweep code (3 seeds,
-A = 1e-19 J, DF mean +- std):
+Recorded results (2-core x86_64 CPU shared with other jobs, load average 7-16, JAX
+0.10.1 CPU, float64). The full mode was run on 2026-12-13 in two parts: N = 1 with the
+former stopping rule (2 checks / 20 us; 426 + 822 + 2933 + 1331 s for the four panels),
+N = 10 and 26 with the current one (``--factors 10 26``, 895 s for all eight points);
+``--combine`` made ``experiments/results/fig4_full/{table.md,fig4_df.png}`` from the
+two results files stored there. DF mean +- std over 10 seeds::
 
-``jaxdpi microscale --out DIR`` (wall tests; 7 min 0 s)::
+    test     N   v=0.2          0.4            0.6            0.8            1.0
+    wall 90  1   0.011+-0.004   0.100+-0.046   0.286+-0.032   0.503+-0.041   0.691+-0.033
+    wall 90  10  0.062+-0.090   0.292+-0.113   0.400+-0.141   0.400+-0.145   0.515+-0.154
+    wall 90  26  0.100+-0.161   0.340+-0.128   0.440+-0.150   0.460+-0.128   0.520+-0.160
+    wall 45  1   0.010+-0.005   0.104+-0.050   0.288+-0.033   0.521+-0.062   0.688+-0.031
+    wall 45  10  0.062+-0.046   0.331+-0.119   0.438+-0.129   0.492+-0.115   0.569+-0.110
+    wall 45  26  0.120+-0.160   0.380+-0.140   0.460+-0.201   0.500+-0.161   0.540+-0.201
+    agg 90   1   0.025+-0.012   0.177+-0.064   0.311+-0.057   0.477+-0.057   0.663+-0.069
+    agg 90   10  0.162+-0.077   0.281+-0.091   0.400+-0.079   0.442+-0.075   0.554+-0.081
+    agg 90   26  0.150+-0.102   0.300+-0.161   0.400+-0.126   0.440+-0.120   0.490+-0.122
+    agg 45   1   0.024+-0.015   0.152+-0.045   0.268+-0.056   0.382+-0.062   0.560+-0.095
+    agg 45   10  0.177+-0.062   0.369+-0.085   0.446+-0.106   0.488+-0.099   0.604+-0.073
+    agg 45   26  0.200+-0.100   0.400+-0.126   0.450+-0.120   0.500+-0.126   0.520+-0.117
 
-    test     N   v=0.25          v=0.5           v=1.0
-    wall 90  1   0.010 +- 0.004  0.213 +- 0.052  0.715 +- 0.013
-    wall 45  1   0.010 +- 0.004  0.226 +- 0.048  0.697 +- 0.026
-    wall 90  10  0.026 +- 0.036  0.231 +- 0.063  0.308 +- 0.063
-    wall 45  10  0.128 +- 0.036  0.256 +- 0.036  0.436 +- 0.131
-
-``jaxdpi microscale --config pair.toml`` (agglomerate tests, speeds 0.5 and 1.0;
-8 min 56 s)::
-
-    agg 90   1   0.240 +- 0.072  0.655 +- 0.043
-    agg 45   1   0.196 +- 0.049  0.537 +- 0.096
-    agg 90   10  0.359 +- 0.036  0.526 +- 0.036
-    agg 45   10  0.474 +- 0.018  0.564 +- 0.018
-
-``--formation-check`` (5 min 52 s): shortened vs literal formation give wall-90 DF
-0.213 +- 0.052 vs 0.238 +- 0.049 (0.5 m/s) and 0.715 +- 0.013 vs 0.710 +- 0.020
-(1 m/s). Analysis of the N dependence: MICROSCALE_NOTES.md and coarsening_diagnosis.py.
+90 and 45 deg agree at the same normal speed (wall |z| <= 0.5). N = 10 and 26 do not
+follow N = 1: DF is flatter in speed (higher at 0.2-0.6 m/s, lower at 1 m/s). The
+analysis (API-API knock-on, the carrier's wall contact, rolling scaling ruled out) is in
+MICROSCALE_NOTES.md and coarsening_diagnosis.py.
 """
 
 from __future__ import annotations
@@ -224,7 +226,8 @@ def combine(folders, out: Path, argv) -> int:
 
     merged: dict = {}
     for folder in folders:
-        res = read_results(Path(folder) / "results.h5")
+        path = Path(folder)
+        res = read_results(path if path.is_file() else path / "results.h5")
         clash = sorted(set(merged) & {k for k in res if not k.startswith("_")})
         if clash:
             raise SystemExit(f"--combine: point(s) {clash} appear in more than one folder")
@@ -269,9 +272,9 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--combine",
         nargs="+",
-        metavar="DIR",
-        help="no run: write table.md and fig4_df.png in --out from the results.h5 of "
-        "several output folders (e.g. sweeps split by coarsening factor)",
+        metavar="PATH",
+        help="no run: write table.md and fig4_df.png in --out from several results "
+        "files or output folders (e.g. sweeps split by coarsening factor)",
     )
     args = ap.parse_args(argv)
     out = Path(args.out)
