@@ -50,6 +50,16 @@ def main(argv=None):
         default=None,
         help="shortest run after contact (s), ImpactSpec default 20e-6",
     )
+    ap.add_argument(
+        "--clear-cap",
+        type=float,
+        default=None,
+        metavar="COS",
+        help="move the API with cos(theta) > COS (from the wall-facing pole) 1 mm above "
+        "the carrier before the impact, so the carrier meets the wall itself; they fly "
+        "along untouched and are left out of the band statistics (DF then counts them as "
+        "released: read the bands, not DF)",
+    )
     ap.add_argument("--json", help="also write the per-run numbers to this JSON file")
     args = ap.parse_args(argv)
     speeds = [args.speed] if args.speed is not None else list(args.speeds)
@@ -72,16 +82,26 @@ def main(argv=None):
         spec = AgglomerateSpec(factor=factor, method=args.method)
         f = form_agglomerates(spec, range(args.seeds))
         t1 = time.perf_counter()
-        r = run_impacts(spec, imp, f.api_positions, speeds, params=params, keep_positions=True)
+        pos = np.asarray(f.api_positions)  # (S, n, 3) relative to the carrier
+        cos = -pos[:, :, 2] / np.linalg.norm(pos, axis=-1)
+        keep = np.ones(cos.shape, bool)
+        start = pos
+        if args.clear_cap is not None:
+            keep = cos <= args.clear_cap
+            start = pos.copy()
+            for s_, row in enumerate(start):
+                moved = np.flatnonzero(~keep[s_])
+                # a row of API 1 mm above the carrier, 20 um apart: out of every reach
+                row[moved] = [[20e-6 * k, 0.0, 1e-3] for k in range(moved.size)]
+            print(f"cleared cap: {(~keep).sum(1).tolist()} API moved per seed", flush=True)
+        r = run_impacts(spec, imp, start, speeds, params=params, keep_positions=True)
         t2 = time.perf_counter()
-        pos = f.api_positions  # (S, n, 3) relative to the carrier
         low = np.array(
             [min(spec.carrier_radius, (-p[:, 2] + spec.sim_api_radius).max()) for p in pos]
         )
         # height of each API's bottom above the agglomerate's lowest point at contact
         height = pos[:, :, 2] - spec.sim_api_radius + low[:, None]
-        bottom = height < 2 * spec.sim_api_radius
-        cos = -pos[:, :, 2] / np.linalg.norm(pos, axis=-1)
+        bottom = (height < 2 * spec.sim_api_radius) & keep
         print(
             f"N={factor} ({args.method}): formation {t1 - t0:.0f} s, impacts {t2 - t1:.0f} s "
             f"(max {int(r.steps.max())} steps, settled {r.settled.mean():.2f})",
@@ -97,14 +117,14 @@ def main(argv=None):
                 - spec.sim_api_radius
             )
             off = gap_c > 1e-9  # not on the carrier at the end (approximation of detached)
-            bands = [float(off[(cos <= hi) & (cos > lo)].mean()) for hi, lo in BANDS]
+            bands = [float(off[(cos <= hi) & (cos > lo) & keep].mean()) for hi, lo in BANDS]
             df, fpf = r.df[sel], r.fpf[sel]
             print(
                 f"  v={v}: DF {df.mean():.3f} +- {df.std():.3f}; FPF {fpf.mean():.3f} +- "
                 f"{fpf.std():.3f}; carrier rebound v_z/v = {rebound.mean():.3f} +- "
                 f"{rebound.std():.3f}; bottom-cap API per agglomerate {bottom.sum(1).mean():.1f} "
                 f"(off: {off[bottom].mean() if bottom.any() else float('nan'):.2f}); "
-                f"other API off: {off[~bottom].mean():.3f}; off by polar band "
+                f"other API off: {off[~bottom & keep].mean():.3f}; off by polar band "
                 f"(cos theta from -z: 1..0.5, 0.5..0, 0..-0.5, -0.5..-1): "
                 + ", ".join(f"{b:.2f}" for b in bands)
                 + "; API per band per agglomerate: "
