@@ -41,7 +41,8 @@ two results files stored there. DF mean +- std over 10 seeds::
 
 90 and 45 deg agree at the same normal speed (wall |z| <= 0.5). N = 10 and 26 do not
 follow N = 1: DF is flatter in speed (higher at 0.2-0.6 m/s, lower at 1 m/s). The
-analysis (API-API knock-on, the carrier's wall contact, rolling scaling ruled out) is in
+analysis (API-API knock-on at 1 m/s, the carrier's direct wall contact at low speed,
+rolling scaling ruled out; tested with coarsening_diagnosis.py --clear-cap) is in
 MICROSCALE_NOTES.md and coarsening_diagnosis.py.
 """
 
