@@ -17,6 +17,10 @@ Here the same panel runs with the same physics and time step:
    after it (the stopping rule cannot end them earlier: ``min_after_contact`` = 300 us).
 
 Wall times include compilation. Ends with ``RESULT name=value`` lines.
+
+Measured 2026-12-13 (shared 2-core x86_64 CPU, JAX 0.10.1 CPU, load average 2-4):
+formation 267.8 s (0.69 ms of landing), impacts 1049.9 s, panel 22.0 min
+(``RESULT literal_panel_min=21.96``) against the anchor's 4-5 min: not beaten.
 """
 
 from __future__ import annotations
