@@ -18,6 +18,7 @@ matching (i, j) keys.
 
 from __future__ import annotations
 
+import dataclasses
 from functools import partial
 
 import equinox as eqx
@@ -247,33 +248,24 @@ def _empty(
 _build_batch_jit = jax.jit(jax.vmap(build))
 
 
+def _kept(a, capacity, fill):
+    """``a`` (P, ...) cut or padded with ``fill`` to ``capacity`` rows (host side)."""
+    keep = min(capacity, a.shape[0])
+    return jnp.full((capacity,) + a.shape[1:], fill, a.dtype).at[:keep].set(a[:keep])
+
+
 def _resize(pl: PairList, n, capacity, per_cell) -> PairList:
-    """Same list with new static sizes, histories kept (host side)."""
-    bigger = _empty(
-        n,
-        np.asarray(pl.query),
-        np.asarray(pl.target),
-        capacity=capacity,
-        half=pl.half,
-        method=pl.method,
-        cell_size=pl.cell_size,
-        per_cell=per_cell,
-        reach=pl.reach,
-        skin=pl.skin,
-        name=pl.name,
-        species_i=pl.species_i,
-        species_j=pl.species_j,
-    )
-    keep = min(capacity, pl.capacity)
-    return eqx.tree_at(
-        lambda p: (p.i, p.j, p.xi, p.roll),
-        bigger,
-        (
-            bigger.i.at[:keep].set(pl.i[:keep]),
-            bigger.j.at[:keep].set(pl.j[:keep]),
-            bigger.xi.at[:keep].set(pl.xi[:keep]),
-            bigger.roll.at[:keep].set(pl.roll[:keep]),
-        ),
+    """Same list with new static sizes, histories kept, counters reset (host side)."""
+    return dataclasses.replace(
+        pl,
+        i=_kept(pl.i, capacity, n),
+        j=_kept(pl.j, capacity, n),
+        xi=_kept(pl.xi, capacity, 0.0),
+        roll=_kept(pl.roll, capacity, 0.0),
+        count=jnp.zeros((), jnp.int32),
+        max_occupancy=jnp.zeros((), jnp.int32),
+        capacity=int(capacity),
+        per_cell=int(per_cell),
     )
 
 
@@ -399,16 +391,14 @@ def empty_wall_list(n, capacity, reach, skin) -> WallList:
 
 
 def resize_wall_list(wl: WallList, n, capacity) -> WallList:
-    new = empty_wall_list(n, capacity, wl.reach, wl.skin)
-    keep = min(capacity, wl.capacity)
-    return eqx.tree_at(
-        lambda w: (w.idx, w.xi, w.roll),
-        new,
-        (
-            new.idx.at[:keep].set(wl.idx[:keep]),
-            new.xi.at[:keep].set(wl.xi[:keep]),
-            new.roll.at[:keep].set(wl.roll[:keep]),
-        ),
+    """Same wall list with a new capacity, histories kept, count reset (host side)."""
+    return dataclasses.replace(
+        wl,
+        idx=_kept(wl.idx, capacity, n),
+        xi=_kept(wl.xi, capacity, 0.0),
+        roll=_kept(wl.roll, capacity, 0.0),
+        count=jnp.zeros((), jnp.int32),
+        capacity=int(capacity),
     )
 
 
