@@ -19,6 +19,16 @@ CFL_MAX = 0.5  # advective Courant number of the limited forward-Euler scheme
 DIFFUSION_MAX = 1.0 / 6.0  # ν Δt / h² stability bound of explicit 3-D diffusion
 MIN_CELLS_ACROSS = 8
 LPM = 1e-3 / 60.0  # m³/s per L/min
+# Penalisation time of partly solid faces, τ_w = min(a h²/ν, b h/U) (see
+# wall_time). a: the value for which the linear-ramp indicator's wall offset,
+# averaged over where a round pipe's wall cuts the grid, is zero in the steady
+# 2-D model of experiments/gas_penalisation_model.py (+0.005 h at 16 and 32
+# cells; 0.02 → −0.025 h, 0.04 → +0.030 h). b: 0.9 × the Courant limit, so that
+# where advection is the faster refill τ_w equals the default Δt and the
+# screen-haler keeps the behaviour its leak and flux figures were measured with
+# (not calibrated).
+WALL_VISCOUS_NUMBER = 0.03
+WALL_COURANT_NUMBER = 0.9 * CFL_MAX
 
 
 def safe_time_step(spacing, peak_speed, nu):
@@ -27,6 +37,35 @@ def safe_time_step(spacing, peak_speed, nu):
     if peak_speed > 0:
         limits.append(CFL_MAX * spacing / peak_speed)
     return float(min(limits))
+
+
+def wall_time(spacing, nu, reference_speed=0.0):
+    """Penalisation time τ_w [s] of partly solid faces, independent of Δt.
+
+    A partly solid face relaxes towards rest at χ / ((1 − χ) τ_w) while the
+    flow refills it, by viscosity at ~ν/h² and by advection at ~U/h. The wall
+    lands on the indicator's χ = ½ contour when τ_w is a fixed fraction of the
+    faster of the two refill times: ``τ_w = min(a h²/ν, b h/U)`` with
+    ``a = WALL_VISCOUS_NUMBER`` and ``b = WALL_COURANT_NUMBER``. In resolved
+    laminar flow the viscous time wins (cell Reynolds number U h/ν below
+    b/a = 15), the offset is a fixed fraction of h and errors shrink ∝ h.
+
+    U is the speed *next to the wall*: in a resolved laminar wall layer that
+    is ~ shear · h, small, so the validation pipes pass 0 (viscous time only);
+    in the screen-haler the wall layer is not resolved (h⁺ ≈ 24 at 0.2 mm)
+    and the first gas cells move at a good fraction of the inlet speed, so it
+    passes the peak inlet speed, and τ_w equals the default Δt there
+    (U h/ν ≈ 400 at 0.2 mm).
+
+    Args:
+      spacing: h [m]; nu: kinematic viscosity [m²/s];
+      reference_speed: U [m/s], the near-wall velocity scale; 0 → viscous
+        time only.
+    """
+    tau = WALL_VISCOUS_NUMBER * spacing**2 / nu
+    if reference_speed > 0:
+        tau = min(tau, WALL_COURANT_NUMBER * spacing / reference_speed)
+    return float(tau)
 
 
 def check_time_step(dt, spacing, peak_speed, nu, nu_t_max=0.0):
@@ -87,7 +126,7 @@ def check_flow_path(config: GasConfig, chi_c, inlet_open):
         )
 
 
-def _params(config, chi, chi_c, profile, *, rho, nu, dt, eta, rate, peak, cs):
+def _params(config, chi, chi_c, profile, *, rho, nu, dt, eta, wall, rate, peak, cs):
     f = lambda v: jnp.asarray(v, dtype=jnp.float64)  # noqa: E731
     return GasParams(
         config=config,
@@ -95,6 +134,7 @@ def _params(config, chi, chi_c, profile, *, rho, nu, dt, eta, rate, peak, cs):
         nu=f(nu),
         dt=f(dt),
         eta=f(eta),
+        wall_time=f(wall),
         inlet_rate=f(rate),
         inlet_peak=f(peak),
         cs=f(cs),
@@ -180,14 +220,39 @@ def screen_haler(
     # η ≪ Δt: solid faces keep 1e-6 of their velocity per step.
     eta = 1e-6 * dt
     return _params(
-        config, chi, chi_c, profile, rho=rho, nu=nu, dt=dt, eta=eta, rate=rate, peak=peak, cs=cs
+        config,
+        chi,
+        chi_c,
+        profile,
+        rho=rho,
+        nu=nu,
+        dt=dt,
+        eta=eta,
+        wall=wall_time(spacing, nu, peak),
+        rate=rate,
+        peak=peak,
+        cs=cs,
     )
 
 
 def periodic_pipe(
-    diameter, cells_across, length_cells=4, *, nu, rho=1.0, dt, model="none", margin_cells=2
+    diameter,
+    cells_across,
+    length_cells=4,
+    *,
+    nu,
+    rho=1.0,
+    dt,
+    model="none",
+    margin_cells=2,
+    reference_speed=0.0,
 ):
-    """A straight round pipe along a periodic x, walls on the y and z box faces."""
+    """A straight round pipe along a periodic x, walls on the y and z box faces.
+
+    ``reference_speed`` [m/s] is the flow's velocity scale for the wall
+    penalisation time (:func:`wall_time`); the default 0 uses the viscous
+    time only, right for the laminar body-force-driven validation.
+    """
     check_positive("diameter", diameter)
     h = diameter / cells_across
     check_resolution(h, diameter)
@@ -208,6 +273,7 @@ def periodic_pipe(
         nu=nu,
         dt=dt,
         eta=1e-6 * dt,
+        wall=wall_time(h, nu, reference_speed),
         rate=0.0,
         peak=0.0,
         cs=0.17,
@@ -225,6 +291,7 @@ def straight_pipe(
     t_ramp=None,
     model="none",
     margin_cells=2,
+    reference_speed=0.0,
 ):
     """A straight round pipe with a uniform-velocity inlet and a pressure outlet.
 
@@ -244,6 +311,9 @@ def straight_pipe(
         speed 2U, capped by ν Δt/h² ≤ 0.15.
       t_ramp: inlet ramp time [s] from rest (``None``: 10 steps).
       model: sub-grid model (``"none"`` for laminar validation).
+      reference_speed: near-wall velocity scale [m/s] for the wall
+        penalisation time (:func:`wall_time`); 0 (default) uses the viscous
+        time only, right for a resolved laminar wall layer.
     Returns:
       :class:`GasParams`; ``inlet_peak`` is the inlet face speed [m/s].
     Raises:
@@ -279,6 +349,7 @@ def straight_pipe(
         nu=nu,
         dt=dt,
         eta=1e-6 * dt,
+        wall=wall_time(h, nu, reference_speed),
         rate=peak / t_ramp,
         peak=peak,
         cs=0.17,
@@ -317,6 +388,7 @@ def periodic_box(
         nu=nu,
         dt=dt,
         eta=1.0,
+        wall=1.0,
         rate=0.0,
         peak=0.0,
         cs=cs,

@@ -7,9 +7,11 @@ sub-grid viscosity, implicit Brinkman penalisation of the solid and an
 1. ν_t from the configured model at t^n;
 2. (ε u)* = ε^n u^n + Δt [−∇·(ε u u) + ∇·(ε ν_eff (∇u + ∇uᵀ)) + f/ρ],
    u* = (ε u)* / ε^{n+1};
-3. implicit Brinkman penalisation u** = u* / (1 + Δt K), K = χ / (η + Δt (1 − χ)),
+3. implicit Brinkman penalisation u** = u* / (1 + Δt K), K = χ / (η + τ_w (1 − χ)),
    :func:`penalise` — unconditionally stable, so cells that are almost solid
    do not limit Δt (Angot, Bruneau & Fabrie, Numer. Math. 81 (1999) 497);
+   τ_w is a fixed time (:func:`jaxdpi.cfd._setup.wall_time`), so the steady
+   state, and with it the effective wall, does not depend on Δt;
 4. wall, inlet and outlet values on the box faces at t^{n+1};
 5. projection onto ∂ε/∂t + ∇·(ε u) = 0 (:mod:`._pressure`).
 
@@ -35,7 +37,11 @@ class GasParams(eqx.Module):
     Attributes:
       config: static discretisation.
       rho: gas density [kg/m³]; nu: kinematic viscosity [m²/s]; dt: step [s].
-      eta: penalisation time [s] (permeability / ν); small → impermeable.
+      eta: penalisation time [s] of fully solid faces (permeability / ν);
+        small → impermeable.
+      wall_time: penalisation time τ_w [s] of partly solid faces (see
+        :func:`penalise`); set by the constructors from the grid's viscous and
+        advective time scales (:func:`jaxdpi.cfd._setup.wall_time`).
       inlet_rate: inlet ramp rate [m/s²]; inlet_peak: plateau speed [m/s].
         The inlet speed is ``min(inlet_rate · t, inlet_peak)``.
       cs: Smagorinsky constant (model ``"smagorinsky"``).
@@ -51,6 +57,7 @@ class GasParams(eqx.Module):
     nu: jax.Array
     dt: jax.Array
     eta: jax.Array
+    wall_time: jax.Array
     inlet_rate: jax.Array
     inlet_peak: jax.Array
     cs: jax.Array
@@ -152,20 +159,32 @@ def apply_box_bc(params: GasParams, u, t):
     return tuple(u)
 
 
-def penalise(u, chi, dt, eta):
+def penalise(u, chi, dt, eta, wall_time):
     """Implicit Brinkman penalisation of face velocities ``u`` [m/s].
 
     Solves ``(u** − u)/Δt = −K u**`` with the permeability-like coefficient
-    ``K = χ / (η + Δt (1 − χ))`` [1/s]. For η ≪ Δt this is the volume-weighted
+    ``K = χ / (η + τ_w (1 − χ))`` [1/s]. Fully solid faces (χ = 1) keep a
+    fraction η/(η + Δt) of their velocity; a partly solid face relaxes at the
+    rate χ / ((1 − χ) τ_w), so at Δt = τ_w the step is the volume-weighted
     penalisation ``u** = (1 − χ) u`` of Kajishima et al., JSME Int. J. B 44
-    (2001) 526 (see also Breugem, J. Comput. Phys. 231 (2012) 4469): a face that
-    is a fraction χ solid keeps the fluid share of its velocity, which places
-    the no-slip surface on the χ = ½ contour; fully solid faces keep a fraction
-    η/(η + Δt). A uniform η alone (K = χ/η) would make every partly solid face
-    a wall and shrink the pipe by about half a cell (tested: −6 % centreline
-    velocity at 16 cells across against −1 % with this form).
+    (2001) 526 (see also Breugem, J. Comput. Phys. 231 (2012) 4469). A uniform
+    η alone (K = χ/η) would make every partly solid face a wall and shrink the
+    pipe by about half a cell (tested: −6 % centreline velocity at 16 cells
+    across against −1 % with this form).
+
+    Why τ_w and not Δt: in a steady state K u = (explicit tendency), so with
+    τ_w = Δt the effective wall moved with the time step (its offset depended
+    on ν Δt/h², and a Courant-limited Δt made the Poiseuille error change sign
+    under refinement). With a fixed τ_w the steady state is independent of Δt,
+    and with τ_w ∝ h²/ν the wall offset is a fixed fraction of a cell, so the
+    error shrinks ∝ h (experiments/gas_penalisation_model.py).
+
+    Args:
+      u: face velocities of one component [m/s]; chi: solid fraction on those
+      faces, same shape, in [0, 1]; dt: step [s]; eta: fully-solid time [s];
+      wall_time: τ_w [s].
     """
-    k = chi / (eta + dt * (1.0 - chi))
+    k = chi / (eta + wall_time * (1.0 - chi))
     return u / (1.0 + dt * k)
 
 
@@ -189,7 +208,7 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
     else:
         incr = rhs
     u_star = tuple(
-        penalise((e0 * v + dt * r) / e1, chi, dt, params.eta)
+        penalise((e0 * v + dt * r) / e1, chi, dt, params.eta, params.wall_time)
         for e0, e1, v, r, chi in zip(eps_old, eps_new, state.u, incr, params.chi, strict=True)
     )
     t_new = state.t + dt
@@ -203,7 +222,7 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
             # solid half of the indicator ramp is re-penalised, so faces on
             # the wall contour (χ = ½) keep the single volume weighting.
             u_new = tuple(
-                penalise(v, jnp.clip(2 * c - 1, 0.0, 1.0), dt, params.eta)
+                penalise(v, jnp.clip(2 * c - 1, 0.0, 1.0), dt, params.eta, params.wall_time)
                 for v, c in zip(u_new, params.chi, strict=True)
             )
             u_new = apply_box_bc(params, u_new, t_new)

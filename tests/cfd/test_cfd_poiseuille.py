@@ -23,8 +23,9 @@ G = 4 * NU * U_C / R**2  # body acceleration that gives u_c [m/s²]
 def _developed_pipe(cells_across, dt_factor=1.0):
     """(centreline error, pressure-drop error) of the developed flow.
 
-    ``dt_factor`` scales the default step (Courant 0.4 on u_c; experiments
-    only: the steady state of the per-step penalisation depends on ν Δt/h²).
+    ``dt_factor`` scales the default step (Courant 0.4 on u_c); the steady
+    state must not depend on it (the wall penalisation time is fixed,
+    :func:`jaxdpi.cfd._setup.wall_time`).
     """
     h = D / cells_across
     dt = dt_factor * min(0.4 * h / U_C, 0.15 * h * h / NU)
@@ -44,6 +45,20 @@ def _developed_pipe(cells_across, dt_factor=1.0):
     u_c = ux[j - 1 : j + 1, j - 1 : j + 1].mean()
     dp_needed = 8 * NU * q / (np.pi * R**4)  # per unit length and density
     return u_c / U_C - 1, dp_needed / G - 1
+
+
+def test_poiseuille_steady_state_does_not_depend_on_time_step():
+    """Halving Δt at 8 cells across leaves the developed flow unchanged.
+
+    With the former rule (partly solid faces relaxed on the time scale Δt)
+    halving Δt moved the effective wall by 0.1 h and the pressure-drop error
+    from −12.0 % to −20.3 % (experiments/results/gas_poiseuille_tau_dt*.json);
+    measured now: −3.05 % and −3.02 %.
+    """
+    err_uc, err_dp = _developed_pipe(8)
+    err_uc_half, err_dp_half = _developed_pipe(8, 0.5)
+    assert abs(err_uc_half - err_uc) < 1e-3, (err_uc, err_uc_half)
+    assert abs(err_dp_half - err_dp) < 1e-3, (err_dp, err_dp_half)
 
 
 def test_poiseuille_centreline_and_pressure_drop_within_5_percent_and_converging():

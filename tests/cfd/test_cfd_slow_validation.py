@@ -6,11 +6,12 @@
   Pope, *Turbulent Flows*, §13.4), and the coarse LES follows the kinetic
   energy of the fine run (restricted to the modes the coarse grid holds)
   better than the same coarse grid without a model.
-* Hagen–Poiseuille refinement (experiments/gas_poiseuille.py): at 24 cells
-  across both errors stay within 5 % and below the 8-cell errors (the error
-  changes sign between 16 and 24 cells: recorded, not monotone), and the
-  reason: the penalised wall's offset depends on ν Δt/h² (at a fixed value
-  the error shrinks under refinement).
+* Hagen–Poiseuille refinement (experiments/gas_poiseuille.py): both errors
+  shrink at every doubling of the grid, 8 → 16 → 32 cells across, at the
+  default (Courant-limited) step. The wall offset is a fixed fraction of a
+  cell on average but depends on where the circle cuts the grid (±0.04 h,
+  experiments/gas_penalisation_model.py), so sequences that are not
+  self-similar (16 → 20) need not be monotone; doubling is.
 """
 
 import importlib.util
@@ -37,35 +38,14 @@ def test_decaying_turbulence_dynamic_coefficient_and_energy(tmp_path):
 
 
 @pytest.mark.slow
-def test_poiseuille_refinement_to_24_cells():
+def test_poiseuille_errors_shrink_at_each_grid_doubling():
     import sys
 
     sys.path.insert(0, str(ROOT / "tests" / "cfd"))
     from test_cfd_poiseuille import _developed_pipe
 
-    err_uc_8, err_dp_8 = _developed_pipe(8)
-    err_uc, err_dp = _developed_pipe(24)
-    assert abs(err_uc) < 0.05 and abs(err_dp) < 0.05
-    assert abs(err_uc) < abs(err_uc_8) and abs(err_dp) < abs(err_dp_8)
-
-
-@pytest.mark.slow
-def test_poiseuille_error_depends_on_nu_dt_over_h2_and_shrinks_at_fixed_value():
-    """Why the error is not monotone at the default step (GAS_NOTES, Poiseuille).
-
-    The per-step penalisation's steady state depends on ν Δt/h²; the default
-    Δt (Courant-limited, ∝ h) lets that grow ∝ cells across. At 16 cells,
-    halving Δt moves the effective wall inward (larger negative error); at a
-    fixed ν Δt/h² = 0.032 (16 cells default, 32 cells at Δt/2) the error
-    shrinks under refinement.
-    """
-    import sys
-
-    sys.path.insert(0, str(ROOT / "tests" / "cfd"))
-    from test_cfd_poiseuille import _developed_pipe
-
-    _, err_dp_16 = _developed_pipe(16)
-    _, err_dp_16_half = _developed_pipe(16, 0.5)
-    _, err_dp_32_half = _developed_pipe(32, 0.5)
-    assert err_dp_16_half < err_dp_16 < 0
-    assert abs(err_dp_32_half) < 0.5 * abs(err_dp_16)
+    errors = [_developed_pipe(n) for n in (8, 16, 32)]
+    for coarse, fine in zip(errors, errors[1:]):
+        assert abs(fine[0]) < abs(coarse[0]), errors  # centreline
+        assert abs(fine[1]) < abs(coarse[1]), errors  # pressure drop
+    assert max(abs(e) for e in errors[1]) < 0.05
