@@ -9,7 +9,9 @@ gas fluxes, s/step, grid), the HDF5/XDMF snapshots and
 face distance in wall units) estimated from the friction velocity of the
 Blasius correlation for the pipe Reynolds number.
 
-Usage: python experiments/gas_screen_haler.py [--spacing 5e-4] [--time 5e-3]
+Usage: python experiments/gas_screen_haler.py [--spacing 5e-4] [--time 5e-3] [--resume]
+
+An interrupted run continues with the same command plus ``--resume``.
 """
 
 from __future__ import annotations
@@ -84,6 +86,9 @@ def main(argv=None):
     ap.add_argument("--time", type=float, default=5e-3)
     ap.add_argument("--model", default="dynamic")
     ap.add_argument("--snapshots", type=int, default=5)
+    ap.add_argument(
+        "--resume", action="store_true", help="continue an interrupted run from its checkpoint"
+    )
     args = ap.parse_args(argv)
     out = os.path.join(RESULTS, f"gas_screen_haler_{args.spacing * 1e3:.2g}mm")
     import argparse as _ap
@@ -107,9 +112,12 @@ def main(argv=None):
             str(args.snapshots),
             "--out",
             out,
+            *(["--resume"] if args.resume else []),
         ]
     )
     rc = gas_args.func(gas_args)
+    if rc != 0:
+        return rc
     with open(os.path.join(out, "summary.json")) as f:
         summary = json.load(f)
     summary["wall_resolution"] = wall_units(args.spacing)

@@ -5,7 +5,12 @@ Example::
     jaxdpi gas --spacing 0.5e-3 --time 2e-3 --flow-lpm 70 --out gas_run
 
 writes ``gas_run/gas_0000.h5`` … (velocity, pressure, ν_t, ε), ``gas.xdmf``
-(open it in ParaView), ``midplane_speed.png`` and ``summary.json``.
+(open it in ParaView), ``midplane_speed.png`` and ``summary.json``, and after
+every snapshot ``checkpoint.h5`` (the whole solver state). A run that was
+interrupted continues from its last checkpoint with the same command plus
+``--resume``; the result is the same, bit for bit, as an uninterrupted run.
+Without ``--resume`` a folder that already holds a run is refused, so nothing
+is overwritten.
 """
 
 from __future__ import annotations
@@ -49,8 +54,61 @@ def add_parser(subparsers):
     p.add_argument("--model", choices=["dynamic", "smagorinsky", "none"], default="dynamic")
     p.add_argument("--snapshots", type=int, default=4, help="number of HDF5 snapshots")
     p.add_argument("--out", default="gas_out", help="output directory")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out from its checkpoint (same settings required)",
+    )
     p.set_defaults(func=main)
     return p
+
+
+CHECKPOINT = "checkpoint.h5"
+# The arguments that define a run; a resumed run must repeat them.
+RUN_SETTINGS = (
+    "spacing",
+    "flow_lpm",
+    "ramp_rate",
+    "t_ramp",
+    "time",
+    "start_time",
+    "dt",
+    "model",
+    "snapshots",
+)
+
+
+def _resume_point(args):
+    """``(state, progress, snapshots)`` to continue from, or ``None`` for a fresh run.
+
+    Raises ValueError (naming the option) if ``--out`` holds a run and
+    ``--resume`` is not given, or if the saved settings differ.
+    """
+    from jaxdpi.cfd import _checkpoint
+
+    path = os.path.join(args.out, CHECKPOINT)
+    wanted = {k: getattr(args, k) for k in RUN_SETTINGS}
+    if not os.path.exists(path):
+        if not args.resume and os.path.isdir(args.out) and os.listdir(args.out):
+            raise ValueError(
+                f"--out={args.out!r} is not empty and holds no checkpoint; choose another --out"
+            )
+        if args.resume:
+            print(f"[gas] no {CHECKPOINT} in {args.out}: starting from the beginning")
+        return None
+    if not args.resume:
+        raise ValueError(
+            f"--out={args.out!r} already holds a run ({CHECKPOINT}); pass --resume to "
+            "continue it, or choose another --out"
+        )
+    state, saved, progress = _checkpoint.load(path)
+    differ = _checkpoint.settings_mismatch(saved, wanted)
+    if differ:
+        text = ", ".join(
+            f"--{k.replace('_', '-')}={wanted.get(k)!r} (run: {saved.get(k)!r})" for k in differ
+        )
+        raise ValueError(f"--resume: settings differ from the run in {args.out}: {text}")
+    return state, progress, [tuple(s) for s in progress["snapshots"]]
 
 
 def main(args) -> int:
@@ -74,6 +132,7 @@ def main(args) -> int:
             raise ValueError(f"--time={args.time!r} must be a positive number")
         if args.snapshots < 1:
             raise ValueError(f"--snapshots={args.snapshots!r} must be >= 1")
+        resume = _resume_point(args)
     except ValueError as exc:
         print(f"jaxdpi gas: error: {exc}", file=sys.stderr)
         return 2
@@ -84,12 +143,25 @@ def main(args) -> int:
         f"h = {cfg.spacing * 1e3:.3g} mm, dt = {float(params.dt):.3g} s, model {cfg.model}, "
         f"peak inlet {float(params.inlet_peak):.2f} m/s, ramp {float(params.inlet_rate):.1f} m/s^2"
     )
-    state = init_state(params)
-    state = eqx.tree_at(lambda s: s.t, state, jnp.asarray(float(args.start_time)))
-    snapshots = []
+    from jaxdpi.cfd import _checkpoint
+
+    settings = {k: getattr(args, k) for k in RUN_SETTINGS}
+    if resume is None:
+        state = init_state(params)
+        state = eqx.tree_at(lambda s: s.t, state, jnp.asarray(float(args.start_time)))
+        snapshots, start_chunk, timing = [], 0, (0, 0.0)
+    else:
+        state, progress, snapshots = resume
+        start_chunk = int(progress["chunks_done"])
+        timing = (int(progress["timed_steps"]), float(progress["timed_s"]))
+        print(
+            f"[gas] resuming from {CHECKPOINT}: chunk {start_chunk}/"
+            f"{_run.chunking(params, args.time, args.snapshots)[0]} done, "
+            f"t = {1e3 * float(state.t):.3f} ms"
+        )
     names = {"velocity": 3, "pressure": 1, "nu_t": 1, "eps": 1}
 
-    def on_chunk(s, diag):
+    def on_chunk(s, diag, progress):
         name = f"gas_{len(snapshots):04d}.h5"
         fields = _diagnostics.cell_fields(params, s)
         hdf5_fields.write_snapshot(
@@ -109,8 +181,23 @@ def main(args) -> int:
             origin=cfg.origin,
             fields=names,
         )
+        # Last: a checkpoint names only snapshots that are already on disk.
+        _checkpoint.save(
+            os.path.join(args.out, CHECKPOINT),
+            s,
+            settings=settings,
+            progress={**progress, "snapshots": snapshots},
+        )
 
-    state, s_per_step = _run.run(params, state, args.time, args.snapshots, on_chunk)
+    state, s_per_step = _run.run(
+        params,
+        state,
+        args.time,
+        args.snapshots,
+        on_chunk,
+        start_chunk=start_chunk,
+        timing=timing,
+    )
     figures.midplane_speed(params, state, os.path.join(args.out, "midplane_speed.png"))
     diag = _diagnostics.inlet_outlet(params, state)
     summary = {

@@ -3,8 +3,12 @@
 import json
 import xml.etree.ElementTree as ET
 
-import numpy as np
+import dataclasses
 
+import numpy as np
+import pytest
+
+from jaxdpi.cfd import _checkpoint
 from jaxdpi.cfd import cli as gas_cli
 from jaxdpi.io import hdf5_fields
 
@@ -41,6 +45,7 @@ def test_gas_command_writes_snapshots_xdmf_and_figure(tmp_path, capsys):
     assert "chunk 1/2" in log and "chunk 2/2" in log
     files = sorted(p.name for p in out.iterdir())
     assert files == [
+        "checkpoint.h5",
         "gas.xdmf",
         "gas_0000.h5",
         "gas_0001.h5",
@@ -69,3 +74,82 @@ def test_gas_command_reports_bad_input(tmp_path, capsys):
     rc = _run(["--flow-lpm", "-5", "--out", str(tmp_path / "y")])
     assert rc == 2
     assert "peak_flow_lpm" in capsys.readouterr().err
+
+
+RESUME_ARGS = [
+    "--spacing",
+    "0.875e-3",
+    "--time",
+    "3e-4",
+    "--start-time",
+    "0.2",
+    "--snapshots",
+    "3",
+    "--model",
+    "dynamic",
+]
+
+
+def _state_arrays(path):
+    state, _, _ = _checkpoint.load(path)
+    out = {}
+    for field in dataclasses.fields(state):
+        value = getattr(state, field.name)
+        for i, v in enumerate(value if isinstance(value, tuple) else (value,)):
+            out[f"{field.name}{i}"] = np.asarray(v)
+    return out
+
+
+def test_interrupted_gas_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch, capsys):
+    """Kill a 3-chunk run while it writes its third snapshot, resume it: same state, bit for bit."""
+    assert _run([*RESUME_ARGS, "--out", str(tmp_path / "whole")]) == 0
+
+    calls = {"n": 0}
+    real_write = hdf5_fields.write_snapshot
+
+    def dies_on_third_snapshot(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt("simulated interruption")
+        return real_write(*a, **k)
+
+    monkeypatch.setattr(hdf5_fields, "write_snapshot", dies_on_third_snapshot)
+    with pytest.raises(KeyboardInterrupt):
+        _run([*RESUME_ARGS, "--out", str(tmp_path / "cut")])
+    monkeypatch.setattr(hdf5_fields, "write_snapshot", real_write)
+    _, _, progress = _checkpoint.load(tmp_path / "cut" / "checkpoint.h5")
+    assert progress["chunks_done"] == 2 and len(progress["snapshots"]) == 2
+    capsys.readouterr()
+
+    assert _run([*RESUME_ARGS, "--out", str(tmp_path / "cut"), "--resume"]) == 0
+    log = capsys.readouterr().out
+    assert "resuming from checkpoint.h5: chunk 2/3 done" in log
+    assert "chunk 3/3" in log and "chunk 1/3" not in log
+    whole = _state_arrays(tmp_path / "whole" / "checkpoint.h5")
+    resumed = _state_arrays(tmp_path / "cut" / "checkpoint.h5")
+    assert whole.keys() == resumed.keys()
+    for name in whole:
+        np.testing.assert_array_equal(resumed[name], whole[name], err_msg=name)
+    a = hdf5_fields.read_snapshot(tmp_path / "whole" / "gas_0002.h5")
+    b = hdf5_fields.read_snapshot(tmp_path / "cut" / "gas_0002.h5")
+    np.testing.assert_array_equal(a["velocity"], b["velocity"])
+    grids = (
+        ET.parse(tmp_path / "cut" / "gas.xdmf").getroot().findall(".//Grid[@GridType='Uniform']")
+    )
+    assert len(grids) == 3
+
+
+def test_gas_run_refuses_to_overwrite_or_to_resume_with_other_settings(tmp_path, capsys):
+    out = str(tmp_path / "run")
+    args = [*RESUME_ARGS[:-2], "--model", "smagorinsky", "--snapshots", "1", "--out", out]
+    assert _run(args) == 0
+    capsys.readouterr()
+    assert _run(args) == 2  # a finished run is not overwritten
+    assert "--resume" in capsys.readouterr().err
+    longer = [a if a != "3e-4" else "6e-4" for a in args]
+    assert _run([*longer, "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "--time=0.0006" in err and "run: 0.0003" in err
+    assert (
+        _run([*args, "--resume"]) == 0
+    )  # the same settings: nothing left to do, summary rewritten
