@@ -30,11 +30,13 @@ def _experiment():
 def test_inlet_pipe_coarsest_grid_conserves_flux_and_approaches_poiseuille():
     """8 cells across (the coarsest allowed), 10 D pipe, window 7–9 D, t = 10 D/U.
 
-    A check of the inlet/outlet machinery on a short, coarse pipe (measured
-    on this set-up, GAS_VALIDATION_NOTES.md: centreline +1.5 %, −dp/dx
-    +12.6 %: the penalised wall sits ≈ 0.12 h inside the nominal radius at
-    this resolution, as in the periodic pipe). The 5 % criterion at the
-    default resolution (16 cells) is the slow test below.
+    A check of the inlet/outlet machinery on a short, coarse pipe. Measured
+    on this set-up with the fixed wall time (GAS_VALIDATION_NOTES.md §B):
+    centreline −3.2 % (four faces at r = h/√2, which read 3.1 % low on a
+    parabola), −0.05 % (fit), −dp/dx +2.4 %; with the former Δt-based wall
+    time −dp/dx was +12.6 % (wall 0.12 h inside), hence the former 15 %
+    bound, now the issue's 5 %. The default resolution (16 cells) is the
+    slow test below.
     """
     res = _experiment().inlet_pipe(8, t_end=10.0, length=10.0, window=(7.0, 9.0), log=None)
     np.testing.assert_allclose(res["q_in"], res["q_imposed"], rtol=1e-12)
@@ -42,7 +44,7 @@ def test_inlet_pipe_coarsest_grid_conserves_flux_and_approaches_poiseuille():
     assert res["last_chunk_change_centreline"] < 1e-6
     assert res["last_chunk_change_dpdx"] < 1e-6
     assert abs(res["centreline_error"]) < 0.05, res["centreline_error"]
-    assert abs(res["dpdx_error"]) < 0.15, res["dpdx_error"]
+    assert abs(res["dpdx_error"]) < 0.05, res["dpdx_error"]
 
 
 def test_straight_pipe_refuses_too_few_cells_across():
