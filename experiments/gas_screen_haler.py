@@ -40,43 +40,57 @@ def wall_units(spacing, mean_speed=30.3, diameter=7e-3, nu=1.5e-5):
     }
 
 
-def wall_shear(out, spacing, nu=1.5e-5, rho=1.2):
-    """Wall shear in the straight tube from the last snapshot [Pa].
+PROFILE_X_MM = (0, 2, 5, 10, 15, 20, 25, 30, 35, 40)
 
-    ``momentum_balance``: −(dp/dx) D/4 between x = 10 and 30 mm (what the
-    penalised wall must exert on developed flow); ``resolved_viscous``: mean of
-    μ |u_t| / d over gas cells within 1.5 cells of the wall, d from the signed
-    distance — the shear the grid resolves with no wall model.
+
+def wall_shear(out, spacing, nu=1.5e-5, rho=1.2):
+    """Wall shear in the straight tube [Pa], averaged over the last half of the snapshots.
+
+    ``momentum_balance``: (dp/dx) D/4 between x = 10 and 30 mm (what the
+    penalised wall must exert on developed flow; the flow runs towards −x);
+    meaningful only where the section-mean pressure falls linearly, which the
+    recorded ``pressure_profile_pa`` (section means at ``PROFILE_X_MM``) shows
+    or refutes. ``resolved_viscous``: mean of μ |u| / d over gas cells within
+    1.5 cells of the wall between x = 10 and 30 mm, d from the signed
+    distance — the shear the grid resolves with no wall model (``_std``: its
+    spread over the snapshots).
     """
     import glob
 
     from jaxdpi.cfd import ScreenHaler
     from jaxdpi.io import hdf5_fields
 
-    snap = hdf5_fields.read_snapshot(sorted(glob.glob(os.path.join(out, "gas_*.h5")))[-1])
-    a = snap["attrs"]
-    nx, ny, nz = (int(v) for v in a["shape"])
-    x0, y0, z0 = a["origin"]
-    xs = x0 + (np.arange(nx) + 0.5) * spacing
-    ys = y0 + (np.arange(ny) + 0.5) * spacing
-    zs = z0 + (np.arange(nz) + 0.5) * spacing
-    x, y, z = np.meshgrid(xs, ys, zs, indexing="ij")
+    files = sorted(glob.glob(os.path.join(out, "gas_*.h5")))
+    files = files[len(files) // 2 :]
     geom = ScreenHaler()
-    phi = geom.sdf(x, y, z)
-    gas = phi < 0
-    p = snap["pressure"]
-
-    def section_p(xc):
-        i = int(np.argmin(np.abs(xs - xc)))
-        return p[i][gas[i]].mean()
-
-    dpdx = (section_p(30e-3) - section_p(10e-3)) / 20e-3
-    band = gas & (phi > -1.5 * spacing) & (x > 10e-3) & (x < 30e-3)
-    speed = np.linalg.norm(snap["velocity"], axis=-1)
-    visc = rho * nu * speed[band] / (-phi[band])
+    profiles, shears = [], []
+    for path in files:
+        snap = hdf5_fields.read_snapshot(path)
+        a = snap["attrs"]
+        nx, ny, nz = (int(v) for v in a["shape"])
+        x0, y0, z0 = a["origin"]
+        xs = x0 + (np.arange(nx) + 0.5) * spacing
+        ys = y0 + (np.arange(ny) + 0.5) * spacing
+        zs = z0 + (np.arange(nz) + 0.5) * spacing
+        x, y, z = np.meshgrid(xs, ys, zs, indexing="ij")
+        phi = geom.sdf(x, y, z)
+        gas = phi < 0
+        p = snap["pressure"]
+        rows = [int(np.argmin(np.abs(xs - xc * 1e-3))) for xc in PROFILE_X_MM]
+        profiles.append([float(p[i][gas[i]].mean()) for i in rows])
+        band = gas & (phi > -1.5 * spacing) & (x > 10e-3) & (x < 30e-3)
+        speed = np.linalg.norm(snap["velocity"], axis=-1)
+        shears.append(float((rho * nu * speed[band] / (-phi[band])).mean()))
+    profile = np.mean(profiles, axis=0)
+    p_at = dict(zip(PROFILE_X_MM, profile, strict=True))
+    dpdx = (p_at[30] - p_at[10]) / 20e-3
     return {
+        "snapshots_averaged": len(files),
         "momentum_balance": float(dpdx * geom.diameter / 4),
-        "resolved_viscous": float(visc.mean()),
+        "resolved_viscous": float(np.mean(shears)),
+        "resolved_viscous_std": float(np.std(shears)),
+        "pressure_profile_x_mm": list(PROFILE_X_MM),
+        "pressure_profile_pa": [float(v) for v in profile],
     }
 
 
@@ -88,6 +102,11 @@ def main(argv=None):
     ap.add_argument("--snapshots", type=int, default=5)
     ap.add_argument(
         "--resume", action="store_true", help="continue an interrupted run from its checkpoint"
+    )
+    ap.add_argument(
+        "--analyse-only",
+        action="store_true",
+        help="recompute the summary's wall figures from the snapshots of a finished run",
     )
     args = ap.parse_args(argv)
     out = os.path.join(RESULTS, f"gas_screen_haler_{args.spacing * 1e3:.2g}mm")
@@ -115,7 +134,7 @@ def main(argv=None):
             *(["--resume"] if args.resume else []),
         ]
     )
-    rc = gas_args.func(gas_args)
+    rc = 0 if args.analyse_only else gas_args.func(gas_args)
     if rc != 0:
         return rc
     with open(os.path.join(out, "summary.json")) as f:
