@@ -6,7 +6,8 @@ Example::
 
 writes ``gas_run/gas_0000.h5`` … (velocity, pressure, ν_t, ε), ``gas.xdmf``
 (open it in ParaView), ``midplane_speed.png`` and ``summary.json``, and after
-every snapshot ``checkpoint.h5`` (the whole solver state). A run that was
+every snapshot ``checkpoint.pkl`` (the whole solver state,
+:mod:`jaxdpi.io.checkpoint`). A run that was
 interrupted continues from its last checkpoint with the same command plus
 ``--resume``; the result is the same, bit for bit, as an uninterrupted run.
 Without ``--resume`` a folder that already holds a run is refused, so nothing
@@ -63,7 +64,7 @@ def add_parser(subparsers):
     return p
 
 
-CHECKPOINT = "checkpoint.h5"
+CHECKPOINT = "checkpoint.pkl"
 # The arguments that define a run; a resumed run must repeat them.
 RUN_SETTINGS = (
     "spacing",
@@ -84,7 +85,7 @@ def _resume_point(args):
     Raises ValueError (naming the option) if ``--out`` holds a run and
     ``--resume`` is not given, or if the saved settings differ.
     """
-    from jaxdpi.cfd import _checkpoint
+    from jaxdpi.io.checkpoint import load_state
 
     path = os.path.join(args.out, CHECKPOINT)
     wanted = {k: getattr(args, k) for k in RUN_SETTINGS}
@@ -101,8 +102,9 @@ def _resume_point(args):
             f"--out={args.out!r} already holds a run ({CHECKPOINT}); pass --resume to "
             "continue it, or choose another --out"
         )
-    state, saved, progress = _checkpoint.load(path)
-    differ = _checkpoint.settings_mismatch(saved, wanted)
+    state, meta = load_state(path)
+    saved, progress = meta["settings"], meta["progress"]
+    differ = [k for k in sorted(set(saved) | set(wanted)) if saved.get(k) != wanted.get(k)]
     if differ:
         text = ", ".join(
             f"--{k.replace('_', '-')}={wanted.get(k)!r} (run: {saved.get(k)!r})" for k in differ
@@ -143,7 +145,7 @@ def main(args) -> int:
         f"h = {cfg.spacing * 1e3:.3g} mm, dt = {float(params.dt):.3g} s, model {cfg.model}, "
         f"peak inlet {float(params.inlet_peak):.2f} m/s, ramp {float(params.inlet_rate):.1f} m/s^2"
     )
-    from jaxdpi.cfd import _checkpoint
+    from jaxdpi.io.checkpoint import save_state
 
     settings = {k: getattr(args, k) for k in RUN_SETTINGS}
     if resume is None:
@@ -182,11 +184,10 @@ def main(args) -> int:
             fields=names,
         )
         # Last: a checkpoint names only snapshots that are already on disk.
-        _checkpoint.save(
+        save_state(
             os.path.join(args.out, CHECKPOINT),
             s,
-            settings=settings,
-            progress={**progress, "snapshots": snapshots},
+            {"settings": settings, "progress": {**progress, "snapshots": snapshots}},
         )
 
     state, s_per_step = _run.run(

@@ -1,16 +1,15 @@
 """``jaxdpi gas``: progress, HDF5 snapshots + XDMF, figure, atomic writes."""
 
+import dataclasses
 import json
 import xml.etree.ElementTree as ET
-
-import dataclasses
 
 import numpy as np
 import pytest
 
-from jaxdpi.cfd import _checkpoint
 from jaxdpi.cfd import cli as gas_cli
 from jaxdpi.io import hdf5_fields
+from jaxdpi.io.checkpoint import load_state
 
 
 def _run(argv):
@@ -45,7 +44,7 @@ def test_gas_command_writes_snapshots_xdmf_and_figure(tmp_path, capsys):
     assert "chunk 1/2" in log and "chunk 2/2" in log
     files = sorted(p.name for p in out.iterdir())
     assert files == [
-        "checkpoint.h5",
+        "checkpoint.pkl",
         "gas.xdmf",
         "gas_0000.h5",
         "gas_0001.h5",
@@ -91,7 +90,7 @@ RESUME_ARGS = [
 
 
 def _state_arrays(path):
-    state, _, _ = _checkpoint.load(path)
+    state, _ = load_state(path)
     out = {}
     for field in dataclasses.fields(state):
         value = getattr(state, field.name)
@@ -117,16 +116,16 @@ def test_interrupted_gas_run_resumes_to_the_uninterrupted_result(tmp_path, monke
     with pytest.raises(KeyboardInterrupt):
         _run([*RESUME_ARGS, "--out", str(tmp_path / "cut")])
     monkeypatch.setattr(hdf5_fields, "write_snapshot", real_write)
-    _, _, progress = _checkpoint.load(tmp_path / "cut" / "checkpoint.h5")
+    progress = load_state(tmp_path / "cut" / "checkpoint.pkl")[1]["progress"]
     assert progress["chunks_done"] == 2 and len(progress["snapshots"]) == 2
     capsys.readouterr()
 
     assert _run([*RESUME_ARGS, "--out", str(tmp_path / "cut"), "--resume"]) == 0
     log = capsys.readouterr().out
-    assert "resuming from checkpoint.h5: chunk 2/3 done" in log
+    assert "resuming from checkpoint.pkl: chunk 2/3 done" in log
     assert "chunk 3/3" in log and "chunk 1/3" not in log
-    whole = _state_arrays(tmp_path / "whole" / "checkpoint.h5")
-    resumed = _state_arrays(tmp_path / "cut" / "checkpoint.h5")
+    whole = _state_arrays(tmp_path / "whole" / "checkpoint.pkl")
+    resumed = _state_arrays(tmp_path / "cut" / "checkpoint.pkl")
     assert whole.keys() == resumed.keys()
     for name in whole:
         np.testing.assert_array_equal(resumed[name], whole[name], err_msg=name)
