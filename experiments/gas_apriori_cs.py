@@ -131,6 +131,64 @@ def subgrid_flux(coeff, n_c):
     return pi, float(np.mean(_norm(s) ** 3))
 
 
+def _periodic_trapezoid(q, stride):
+    """¼-½-¼ filter per axis with neighbours ``stride`` cells away (periodic box).
+
+    Stride 1 is the solver's test filter (width 2Δ); stride 2 has twice its
+    second moment per axis squared (width 4Δ), the second test filter of the
+    scale-dependent procedure.
+    """
+    for axis in range(3):
+        q = 0.25 * jnp.roll(q, stride, axis) + 0.5 * q + 0.25 * jnp.roll(q, -stride, axis)
+    return q
+
+
+def lilly_c2(cfg, u, stride, local):
+    """Lilly's C² with the test filter of the given stride (α = 2 stride).
+
+    ``local``: mean of the locally averaged ⟨LM⟩/⟨MM⟩ (as the solver);
+    otherwise the global least-squares value. Stride 1 reproduces
+    ``_les.lilly_coefficient`` (periodic box).
+    """
+    alpha2 = (2.0 * stride) ** 2
+    uc = st.cell_velocity(cfg, u)
+    sd = st.center_strain(cfg, u)
+    s = {k: sd[k] for k in _les._PAIRS}
+    sn = st.strain_norm(s)
+
+    def f(q):
+        return _periodic_trapezoid(q, stride)
+
+    sh = {k: f(v) for k, v in s.items()}
+    shn = st.strain_norm(sh)
+    uh = [f(c) for c in uc]
+    ll = {k: f(uc[k[0]] * uc[k[1]]) - uh[k[0]] * uh[k[1]] for k in _les._PAIRS}
+    trace = (ll[(0, 0)] + ll[(1, 1)] + ll[(2, 2)]) / 3
+    lm = mm = 0.0
+    for (i, j), w in zip(_les._PAIRS, _les._WEIGHTS, strict=True):
+        lij = ll[(i, j)] - (trace if i == j else 0.0)
+        mij = 2 * cfg.spacing**2 * (f(sn * s[(i, j)]) - alpha2 * shn * sh[(i, j)])
+        lm = lm + w * lij * mij
+        mm = mm + w * mij * mij
+    if not local:
+        return float(jnp.sum(lm) / jnp.sum(mm))
+    lm, mm = _periodic_trapezoid(lm, 1), _periodic_trapezoid(mm, 1)
+    return float(jnp.mean(lm / mm))
+
+
+def scale_dependent_cs(cfg, u, local=True):
+    """(β, C_s) of the scale-dependent procedure, simplest form.
+
+    Porté-Agel, Meneveau & Parlange, J. Fluid Mech. 415 (2000) 261: with a
+    power law C²(Δ) ∝ Δ^φ, β = C²(4Δ)/C²(2Δ) and C²(Δ) = C²(2Δ)/β (β clipped
+    at ≥ 1/8, as in their work); here β from two plain Lilly evaluations.
+    """
+    c2_2 = lilly_c2(cfg, u, 1, local)
+    c2_4 = lilly_c2(cfg, u, 2, local)
+    beta = max(c2_4 / c2_2, 0.125)
+    return beta, float(np.sqrt(max(c2_2 / beta, 0.0)))
+
+
 def coarse_faces(exp, coeff, n_c):
     """The cut field evaluated on the faces of the n_c³ staggered grid."""
     return tuple(jnp.asarray(f) for f in exp.sample_faces(coeff, n_c))
@@ -148,7 +206,10 @@ def analyse(exp, u_fine):
         s_fd = st.strain_norm(st.center_strain(cfg, uc))
         s3_fd = float(jnp.mean(s_fd**3))
         c2, _ = _les.lilly_coefficient(cfg, uc)
+        beta, cs_sd = scale_dependent_cs(cfg, uc)
         rows[str(n_c)] = {
+            "scale_dependent_beta": beta,
+            "cs_scale_dependent": cs_sd,
             "subgrid_flux": pi,
             "cs_needed_spectral": float(np.sqrt(max(pi, 0.0) / (delta**2 * s3_spec))),
             "cs_needed_fd": float(np.sqrt(max(pi, 0.0) / (delta**2 * s3_fd))),
@@ -166,6 +227,11 @@ def main(argv=None):
         "--recorded",
         default=os.path.join(RESULTS, "gas_decaying_turbulence_nu004_fine128.json"),
         help="the recorded reference, to check this rerun against",
+    )
+    ap.add_argument(
+        "--save-fields",
+        default=None,
+        help="folder to write the 128³ face velocities at the analysed times to (npz, ~50 MB each)",
     )
     args = ap.parse_args(argv)
     exp = _experiment()
@@ -201,6 +267,10 @@ def main(argv=None):
             flush=True,
         )
         if k_out in ANALYSE_AT:
+            if args.save_fields:
+                os.makedirs(args.save_fields, exist_ok=True)
+                path = os.path.join(args.save_fields, f"fine_t{float(state.t):.2f}.npz")
+                np.savez(path, *[np.asarray(c) for c in state.u])
             rows = analyse(exp, state.u)
             out["times"][f"{float(state.t):.2f}"] = {
                 "ke_fine": ke,
@@ -211,7 +281,9 @@ def main(argv=None):
                 print(
                     f"  {n_c}^3 cut: flux {r['subgrid_flux']:.4f}, C_s needed {r['cs_needed_fd']:.3f} "
                     f"(FD |S|) / {r['cs_needed_spectral']:.3f} (spectral |S|), dynamic "
-                    f"{r['cs_dynamic_mean_local']:.3f} (mean local) / {r['cs_dynamic_global']:.3f} (global)",
+                    f"{r['cs_dynamic_mean_local']:.3f} (mean local) / {r['cs_dynamic_global']:.3f} "
+                    f"(global), scale-dependent {r['cs_scale_dependent']:.3f} "
+                    f"(beta {r['scale_dependent_beta']:.3f})",
                     flush=True,
                 )
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
