@@ -22,8 +22,9 @@ LPM = 1e-3 / 60.0  # m³/s per L/min
 # Penalisation time of partly solid faces, τ_w = min(a h²/ν, b h/U) (see
 # wall_time). a: the value for which the linear-ramp indicator's wall offset,
 # averaged over where a round pipe's wall cuts the grid, is zero in the steady
-# 2-D model of experiments/gas_penalisation_model.py (+0.005 h at 16 and 32
-# cells; 0.02 → −0.025 h, 0.04 → +0.030 h). b: 0.9 × the Courant limit, so that
+# 2-D model of experiments/gas_penalisation_model.py (results/
+# gas_penalisation_model.log: +0.001 h at 16 cells, −0.0003 h at 32; 0.02 gives
+# −0.030 h, 0.04 gives +0.027 h). b: 0.9 × the Courant limit, so that
 # where advection is the faster refill τ_w equals the default Δt and the
 # screen-haler keeps the behaviour its leak and flux figures were measured with
 # (not calibrated).
