@@ -127,15 +127,22 @@ def check_flow_path(config: GasConfig, chi_c, inlet_open):
         )
 
 
-def _params(config, chi, chi_c, profile, *, rho, nu, dt, eta, wall, rate, peak, cs):
+def _params(config, chi, chi_c, profile, *, rho, nu, dt, rate, peak, cs, wall_speed=0.0):
+    """GasParams with the derived penalisation times.
+
+    η = 1e-6 Δt (fully solid faces keep 1e-6 of their velocity per step) and
+    τ_w = :func:`wall_time` of the grid spacing, ν and ``wall_speed`` [m/s]
+    (the near-wall velocity scale; 0 → viscous time only). Without solid
+    (χ ≡ 0) neither matters: the penalisation coefficient is exactly 0.
+    """
     f = lambda v: jnp.asarray(v, dtype=jnp.float64)  # noqa: E731
     return GasParams(
         config=config,
         rho=f(rho),
         nu=f(nu),
         dt=f(dt),
-        eta=f(eta),
-        wall_time=f(wall),
+        eta=f(1e-6 * dt),
+        wall_time=f(wall_time(config.spacing, nu, wall_speed)),
         inlet_rate=f(rate),
         inlet_peak=f(peak),
         cs=f(cs),
@@ -218,8 +225,6 @@ def screen_haler(
         dt = 0.9 * safe_time_step(spacing, peak, nu)
     check_positive("dt", dt)
     check_time_step(dt, spacing, peak, nu)
-    # η ≪ Δt: solid faces keep 1e-6 of their velocity per step.
-    eta = 1e-6 * dt
     return _params(
         config,
         chi,
@@ -228,11 +233,10 @@ def screen_haler(
         rho=rho,
         nu=nu,
         dt=dt,
-        eta=eta,
-        wall=wall_time(spacing, nu, peak),
         rate=rate,
         peak=peak,
         cs=cs,
+        wall_speed=peak,
     )
 
 
@@ -273,11 +277,10 @@ def periodic_pipe(
         rho=rho,
         nu=nu,
         dt=dt,
-        eta=1e-6 * dt,
-        wall=wall_time(h, nu, reference_speed),
         rate=0.0,
         peak=0.0,
         cs=0.17,
+        wall_speed=reference_speed,
     )
 
 
@@ -349,11 +352,10 @@ def straight_pipe(
         rho=rho,
         nu=nu,
         dt=dt,
-        eta=1e-6 * dt,
-        wall=wall_time(h, nu, reference_speed),
         rate=peak / t_ramp,
         peak=peak,
         cs=0.17,
+        wall_speed=reference_speed,
     )
 
 
@@ -388,8 +390,6 @@ def periodic_box(
         rho=rho,
         nu=nu,
         dt=dt,
-        eta=1.0,
-        wall=1.0,
         rate=0.0,
         peak=0.0,
         cs=cs,

@@ -79,6 +79,10 @@ RUN_SETTINGS = (
 )
 
 
+def _run_settings(args) -> dict:
+    return {k: getattr(args, k) for k in RUN_SETTINGS}
+
+
 def _resume_point(args):
     """``(state, progress, snapshots)`` to continue from, or ``None`` for a fresh run.
 
@@ -88,7 +92,7 @@ def _resume_point(args):
     from jaxdpi.io.checkpoint import load_state
 
     path = os.path.join(args.out, CHECKPOINT)
-    wanted = {k: getattr(args, k) for k in RUN_SETTINGS}
+    wanted = _run_settings(args)
     if not os.path.exists(path):
         if not args.resume and os.path.isdir(args.out) and os.listdir(args.out):
             raise ValueError(
@@ -147,7 +151,7 @@ def main(args) -> int:
     )
     from jaxdpi.io.checkpoint import save_state
 
-    settings = {k: getattr(args, k) for k in RUN_SETTINGS}
+    settings = _run_settings(args)
     if resume is None:
         state = init_state(params)
         state = eqx.tree_at(lambda s: s.t, state, jnp.asarray(float(args.start_time)))
