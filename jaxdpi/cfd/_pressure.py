@@ -172,17 +172,26 @@ def solve_phi(config: GasConfig, eps_faces, rhs, scale=0.0):
     return jax.lax.custom_linear_solve(matvec, rhs, solve, symmetric=True)
 
 
-def project(config: GasConfig, u_star, eps_old, eps_new, dt):
+def project(config: GasConfig, u_star, eps_old, eps_new, dt, weight=None):
     """Project ``u_star`` onto ε-weighted continuity.
 
     Args:
       u_star: face velocities after momentum and penalisation [m/s].
       eps_old, eps_new: gas volume fraction at t^n and t^{n+1}, cell centres.
       dt: time step [s] (traced).
+      weight: ``None`` or 3 face arrays a ∈ (0, 1]: the correction is then
+        ``u = u* − a ∇φ`` (implicit interphase drag, a = 1/(1 + Δt K), see
+        :class:`jaxdpi.cfd.GasForcing`); needs ``config.variable_eps``.
     Returns:
       ``(u, phi)``: corrected face velocities [m/s] and φ = p Δt/ρ [m²/s].
     """
     eps_faces = st.faces_of_scalar(config, eps_new)
+    if weight is not None:
+        if not config.variable_eps:
+            raise ValueError("implicit drag needs GasConfig(variable_eps=True)")
+        coeff = tuple(e * a for e, a in zip(eps_faces, weight, strict=True))
+    else:
+        coeff = eps_faces
     mass = tuple(e * v for e, v in zip(eps_faces, u_star, strict=True))
     rhs = st.divergence(config, mass) + (eps_new - eps_old) / dt
     # |ε u|/h per cell over the box: the size of a right-hand side of order one.
@@ -190,6 +199,8 @@ def project(config: GasConfig, u_star, eps_old, eps_new, dt):
         sum(jnp.sqrt(jnp.vdot(m, m)) for m in mass) / config.spacing
         + jnp.sqrt(jnp.vdot(eps_new - eps_old, eps_new - eps_old)) / dt
     )
-    phi = solve_phi(config, eps_faces, rhs, scale)
+    phi = solve_phi(config, coeff, rhs, scale)
     grad = st.gradient(config, phi, st.pressure_sides)
+    if weight is not None:
+        grad = tuple(a * g for a, g in zip(weight, grad, strict=True))
     return tuple(v - g for v, g in zip(u_star, grad, strict=True)), phi

@@ -93,12 +93,21 @@ class GasForcing(eqx.Module):
 
     Attributes:
       eps: gas volume fraction at t^{n+1}, cell centres.
-      force: momentum source per unit mixture volume on the faces of each
-        component [N/m³] (e.g. Σ_p β_p (v_p − u@p) / V_cell).
+      force: explicit momentum source per unit mixture volume on the faces of
+        each component [N/m³].
+      drag_rate, drag_accel: implicit interphase drag (``None``: none). On each
+        face the gas feels ``ε ρ K (v̄ − u^{n+1})`` per unit volume, with
+        ``drag_rate`` = K [1/s] and ``drag_accel`` = K v̄ [m/s²] (3 face arrays
+        each), K = Σ_p W_pf β_p / (ρ ε_f V_cell). It is solved together with the
+        pressure (``u^{n+1} = (û − ∇φ)/(1 + Δt K)``), as CFDEMcoupling's
+        implicit ``Ksl`` term: an explicit drag is unstable once
+        Δt β/(ρ ε V) > 2, which a packed powder pile exceeds several times.
     """
 
     eps: jax.Array
     force: tuple
+    drag_rate: tuple | None = None
+    drag_accel: tuple | None = None
 
 
 def inlet_speed(params: GasParams, t):
@@ -211,6 +220,16 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
         penalise((e0 * v + dt * r) / e1, chi, dt, params.eta, params.wall_time)
         for e0, e1, v, r, chi in zip(eps_old, eps_new, state.u, incr, params.chi, strict=True)
     )
+    if forcing.drag_rate is None:
+        weight = None
+    else:
+        # Implicit drag: u = a (û − ∇φ) with û = u* + Δt K v̄ and a = 1/(1 + Δt K);
+        # the projection then solves ∇·(ε a ∇φ) = ∇·(ε a û) + ∂ε/∂t.
+        weight = tuple(1.0 / (1.0 + dt * k) for k in forcing.drag_rate)
+        u_star = tuple(
+            (v + dt * kv) * a
+            for v, kv, a in zip(u_star, forcing.drag_accel, weight, strict=True)
+        )
     t_new = state.t + dt
     u_new = apply_box_bc(params, u_star, t_new)
     phi = 0.0
@@ -226,7 +245,7 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
                 for v, c in zip(u_new, params.chi, strict=True)
             )
             u_new = apply_box_bc(params, u_new, t_new)
-        u_new, dphi = _pressure.project(cfg, u_new, state.eps, forcing.eps, dt)
+        u_new, dphi = _pressure.project(cfg, u_new, state.eps, forcing.eps, dt, weight)
         phi = phi + dphi
     return GasState(
         t=t_new,

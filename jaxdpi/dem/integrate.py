@@ -104,15 +104,30 @@ def verlet_step(params: DEMParams, config: DEMConfig, geometry, state: DEMState,
     half kick. Masses and inertias are the primary ones times the weight w. The caller
     guarantees the lists are valid for the drift (see :func:`needs_rebuild`).
     """
+    return verlet_step_forced(params, config, geometry, state, dt, None)[0]
+
+
+def verlet_step_forced(params, config: DEMConfig, geometry, state: DEMState, dt, extra_force):
+    """:func:`verlet_step` with an extra, state-dependent force.
+
+    Args:
+        extra_force: ``None`` or a function ``particles -> (N,3)`` force (N) evaluated,
+            like the contact forces, at the drifted positions and half-step velocities
+            (e.g. gas drag re-evaluated every DEM step by the coupling).
+    Returns:
+        ``(state, f_extra)``: the new state (its ``force`` includes ``f_extra``) and the
+        (N,3) extra force of this step (zeros when ``extra_force`` is ``None``).
+    """
     p = state.particles
     v_half, w_half, x_new, inv_m, inv_i = _half_kick_drift(state, dt)
     p_half = eqx.tree_at(lambda q: (q.x, q.v, q.omega), p, (x_new, v_half, w_half))
     res = total_forces(params, config, geometry, p_half, state.pair_lists, state.wall_lists, dt)
-    force = res.force + state.external_force
+    f_extra = jnp.zeros_like(res.force) if extra_force is None else extra_force(p_half)
+    force = res.force + state.external_force + f_extra
     v_new = v_half + 0.5 * dt * force * inv_m
     w_new = w_half + 0.5 * dt * res.torque * inv_i
     p_new = eqx.tree_at(lambda q: (q.v, q.omega), p_half, (v_new, w_new))
-    return DEMState(
+    new = DEMState(
         particles=p_new,
         force=force,
         torque=res.torque,
@@ -123,6 +138,14 @@ def verlet_step(params: DEMParams, config: DEMConfig, geometry, state: DEMState,
         step=state.step + 1,
         time=state.time + dt,
         overflow=state.overflow,
+    )
+    return new, f_extra
+
+
+def rebuild_if_needed(config: DEMConfig, geometry, state: DEMState, dt) -> DEMState:
+    """Rebuild the lists inside a compiled loop when the next drift needs it."""
+    return jax.lax.cond(
+        needs_rebuild(config, state, dt), lambda q: rebuild_lists(geometry, q), lambda q: q, state
     )
 
 
@@ -188,9 +211,7 @@ def rollout(
     """
 
     def one(s, _):
-        s = jax.lax.cond(
-            needs_rebuild(config, s, dt), lambda q: rebuild_lists(geometry, q), lambda q: q, s
-        )
+        s = rebuild_if_needed(config, geometry, s, dt)
         return verlet_step(params, config, geometry, s, dt), None
 
     @jax.checkpoint
