@@ -11,6 +11,7 @@ Public API::
 Everything is pure (no I/O); ``jit``, ``vmap`` and ``grad`` apply.
 """
 
+from jaxdpi.coupling._gas import with_variable_eps
 from jaxdpi.coupling.drag import DRAG_LAWS, drag_coefficient
 from jaxdpi.coupling.step import (
     DRAG_MODES,
@@ -42,4 +43,5 @@ __all__ = [
     "init_state",
     "particle_fluid_force",
     "total_momentum",
+    "with_variable_eps",
 ]

@@ -51,7 +51,12 @@ from jaxdpi.cfd import _staggered as st
 from jaxdpi.coupling import drag as drag_laws
 from jaxdpi.coupling import interpolate as ip
 from jaxdpi.coupling import mapping
-from jaxdpi.dem.integrate import DEMState, rebuild_if_needed, verlet_step_forced
+from jaxdpi.dem.integrate import (
+    DEMState,
+    rebuild_if_needed,
+    refresh_forces,
+    verlet_step_forced,
+)
 from jaxdpi.dem.params import DEMConfig, DEMParams
 
 DRAG_MODES = ("substep", "held")
@@ -319,9 +324,12 @@ def coupled_step(setup: CoupledSetup, state: CoupledState) -> CoupledState:
 def init_state(setup: CoupledSetup, dem: DEMState, gas: cfd.GasState | None = None, primaries=None):
     """Coupled state from a DEM state (with built lists) and a gas state (default: at rest).
 
-    ε of the gas state is set from the particles (so the first gas step sees no spurious
-    ∂ε/∂t) and the first block's fluid force is computed from the initial fields.
+    The DEM forces are recomputed for ``setup.dem``; ε of the gas state is set from the
+    particles (so the first gas step sees no spurious ∂ε/∂t) and the first block's fluid
+    force is computed from the initial fields.
     """
+    # Forces for these parameters (the DEM state may come from other ones, e.g. in a sweep).
+    dem = refresh_forces(setup.dem, setup.dem_config, setup.walls, dem, setup.dt_dem)
     p = dem.particles
     primaries = p.weight if primaries is None else jnp.asarray(primaries, dtype=p.x.dtype)
     gas = cfd.init_state(setup.gas) if gas is None else gas

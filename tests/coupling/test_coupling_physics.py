@@ -6,17 +6,17 @@ References: Stokes' drag (dilute limit of every law); the exact root of drag = w
 for a sphere relaxing into a uniform stream; Newton's third law in a closed periodic box.
 """
 
+import equinox as eqx
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-import equinox as eqx
-import jax
-import jax.numpy as jnp
-
 from jaxdpi import cfd
-from jaxdpi.coupling import drag, interpolate as ip, mapping
+from jaxdpi.coupling import drag, mapping
+from jaxdpi.coupling import interpolate as ip
 from jaxdpi.coupling import step as cs
 from jaxdpi.dem import DEMConfig, DEMParams, Simulation, make_particles
 
