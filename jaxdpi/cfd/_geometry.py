@@ -14,6 +14,7 @@ import dataclasses
 import numpy as np
 
 from jaxdpi.cfd._config import GasConfig
+from jaxdpi.geometry import ScreenHalerGeometry
 
 
 def smooth_indicator(phi, h):
@@ -98,44 +99,5 @@ class StraightPipe:
 # --- screen-haler (PHYSICS.md §6) ---------------------------------------
 
 
-@dataclasses.dataclass(frozen=True)
-class ScreenHaler:
-    """The screen-haler L (PHYSICS.md §6), lengths in m.
-
-    Horizontal tube along x, outlet plane at x = 0 (flow in −x), closed at
-    ``length``; vertical riser of the same diameter with axis at ``riser_x``,
-    its top disk at ``riser_top`` above the tube floor (z = 0) is the inlet;
-    a 45° mitred elbow (plane x + z = length). The tube is continued by
-    ``outlet_extension`` past the outlet plane, like the authors' domain that
-    extends 5 mm past the outlet, so the outlet condition sits downstream of
-    the plane where the flow leaves the device. ``plug_x`` (test only) closes
-    the tube with a solid slab at that x.
-    """
-
-    diameter: float = 7e-3
-    length: float = 45e-3
-    riser_x: float = 41.5e-3
-    riser_top: float = 16e-3
-    outlet_extension: float = 5e-3
-    plug_x: float | None = None
-
-    def sdf(self, x, y, z):
-        r = 0.5 * self.diameter
-        mitre = (x + z - self.length) / np.sqrt(2.0)
-        tube = np.maximum(np.hypot(y, z - r) - r, mitre)
-        riser = np.maximum(np.hypot(x - self.riser_x, y) - r, -mitre)
-        phi = np.minimum(tube, riser)
-        if self.plug_x is not None:
-            phi = np.maximum(phi, self.diameter / 4 - np.abs(x - self.plug_x))
-        return phi
-
-    def box(self, spacing: float, margin_cells: int = 2):
-        """(shape, origin) of a box holding the device with ``margin_cells`` of wall."""
-        r = 0.5 * self.diameter
-        m = margin_cells * spacing
-        lo = np.array([-self.outlet_extension, -r - m, -m])
-        hi = np.array([max(self.length, self.riser_x + r) + m, r + m, self.riser_top])
-        shape = tuple(int(np.ceil(v)) for v in (hi - lo) / spacing)
-        # Keep the top face exactly on the inlet plane and the outlet at x_min.
-        origin = (lo[0], -0.5 * shape[1] * spacing, self.riser_top - shape[2] * spacing)
-        return shape, origin
+# The device itself is described once, in jaxdpi.geometry, for the gas and the DEM.
+ScreenHaler = ScreenHalerGeometry
