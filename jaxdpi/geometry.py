@@ -261,14 +261,22 @@ def edge_closest_point(p, r, length, newton_steps=12):
     centre = (ax == 0.0) & (ay == 0.0)  # atan2's gradient is NaN at (0, 0)
     t = jnp.arctan2(a * ay, jnp.where(centre, 1.0, b * ax))
     lo, hi = jnp.zeros_like(t), jnp.full_like(t, 0.5 * np.pi)
-    for _ in range(newton_steps):
+
+    def newton(_, state):
+        t, lo, hi = state
         s, co = jnp.sin(t), jnp.cos(t)
         g = (b * b - a * a) * s * co + a * ax * s - b * ay * co
         dg = (b * b - a * a) * (co * co - s * s) + a * ax * co + b * ay * s
         lo, hi = jnp.where(g < 0.0, t, lo), jnp.where(g < 0.0, hi, t)
         ok = dg > 0.0
         step = t - g / jnp.where(ok, dg, 1.0)
-        t = jnp.where(ok & (step >= lo) & (step <= hi), step, 0.5 * (lo + hi))
+        # At convergence g is round-off whose sign XLA may compute differently in two
+        # fused uses (the bracket then flips by an ulp): steps within 1e-9 rad of the
+        # bracket are Newton's, so a converged t is never bisected away.
+        inside = (step >= lo - 1e-9) & (step <= hi + 1e-9)
+        return jnp.where(ok & inside, step, 0.5 * (lo + hi)), lo, hi
+
+    t = jax.lax.fori_loop(0, newton_steps, newton, (t, lo, hi))[0]
     cu = jnp.where(big_x < 0.0, -1.0, 1.0) * a * jnp.cos(t)
     cv = jnp.where(big_y < 0.0, -1.0, 1.0) * b * jnp.sin(t)
     return c + cu[:, None] * u + cv[:, None] * v

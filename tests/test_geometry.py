@@ -1,0 +1,299 @@
+"""The screen-haler as one geometry: gas indicator, DEM walls, edge rule, helpers."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxdpi import cfd
+from jaxdpi.cfd import _geometry as geo
+from jaxdpi.geometry import ScreenHalerGeometry, edge_closest_point
+
+G = ScreenHalerGeometry()
+R_TUBE, L = G.radius, G.length
+X_RISER = L - R_TUBE
+R_CARRIER = 35e-6
+COARSE = 7e-3 / 8
+C_EDGE = np.array([L - R_TUBE, 0.0, R_TUBE])
+U_EDGE = np.array([-1.0, 0.0, 1.0]) / np.sqrt(2.0)
+V_EDGE = np.array([0.0, 1.0, 0.0])
+
+
+def _ellipse(t):
+    """Points (len(t),3) of the edge ellipse (tube cylinder ∩ mitre plane)."""
+    t = np.asarray(t)[:, None]
+    return C_EDGE + np.sqrt(2.0) * R_TUBE * np.cos(t) * U_EDGE + R_TUBE * np.sin(t) * V_EDGE
+
+
+@jax.jit
+def _wall_distance(walls, x):
+    out = [w.distance(x) for w in walls]
+    return jnp.stack([d for d, _ in out]), jnp.stack([n for _, n in out])
+
+
+def _distances(x, walls=G.dem_walls()):
+    """(3, N) distances and (3, N, 3) normals of the tube, riser and inlet walls (padded
+    to 128 points so that one compilation serves every test)."""
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    pad = np.zeros((-len(x) % 128, 3)) + [20e-3, 0.0, R_TUBE]
+    d, n = _wall_distance(walls, jnp.asarray(np.concatenate([x, pad])))
+    return np.asarray(d)[:, : len(x)], np.asarray(n)[:, : len(x)]
+
+
+def _brute_force_edge_distance(points):
+    """Distance to the edge: nearest of 20,000 ellipse samples, then of 4,001 samples
+    within two sample spacings of it."""
+    t = np.linspace(0.0, 2 * np.pi, 20_000, endpoint=False)
+    coarse = _ellipse(t)
+    out = []
+    for p in points:
+        k = np.argmin(np.linalg.norm(coarse - p, axis=1))
+        local = _ellipse(t[k] + np.linspace(-2, 2, 4001) * (t[1] - t[0]))
+        out.append(np.min(np.linalg.norm(local - p, axis=1)))
+    return np.array(out)
+
+
+def _old_sdf(geom):
+    """The gas sdf as it was written in jaxdpi/cfd/_geometry.py before the move."""
+
+    def sdf(x, y, z):
+        r = 0.5 * geom.diameter
+        mitre = (x + z - geom.length) / np.sqrt(2.0)
+        tube = np.maximum(np.hypot(y, z - r) - r, mitre)
+        riser = np.maximum(np.hypot(x - geom.riser_x, y) - r, -mitre)
+        phi = np.minimum(tube, riser)
+        if geom.plug_x is not None:
+            phi = np.maximum(phi, geom.diameter / 4 - np.abs(x - geom.plug_x))
+        return phi
+
+    return sdf
+
+
+# --- the gas side ------------------------------------------------------------------
+
+
+def test_gas_indicator_is_unchanged():
+    assert cfd.ScreenHaler is ScreenHalerGeometry
+    params = cfd.screen_haler(COARSE)
+    chi, chi_c = geo.indicators(params.config, _old_sdf(G))
+    for new, old in zip(params.chi, chi):
+        np.testing.assert_array_equal(np.asarray(new), old)
+    np.testing.assert_array_equal(np.asarray(params.chi_c), chi_c)
+    plugged = cfd.ScreenHaler(plug_x=20e-3)
+    coords = geo.face_coords(params.config, None)
+    np.testing.assert_array_equal(plugged.sdf(*coords), _old_sdf(plugged)(*coords))
+
+
+def test_sdf_takes_numpy_and_jax_arrays():
+    x = np.random.default_rng(0).uniform([-6e-3, -4e-3, -1e-3], [46e-3, 4e-3, 17e-3], (500, 3))
+    phi_np = G.sdf(*x.T)
+    phi_jax = jax.jit(lambda p: G.sdf(p[:, 0], p[:, 1], p[:, 2]))(jnp.asarray(x))
+    assert isinstance(phi_np, np.ndarray)
+    np.testing.assert_allclose(np.asarray(phi_jax), phi_np, rtol=0, atol=1e-17)
+    grad = jax.grad(lambda p: G.sdf(*p))(jnp.array([20e-3, 1e-3, 1e-3]))
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(grad)), 1.0, rtol=1e-12)
+
+
+def test_helpers():
+    assert G.outlet_x == 0.0 and G.dem_exit_x == -5e-3
+    x = np.array(
+        [
+            [20e-3, 0, 1e-3],  # tube
+            [41.5e-3, 0, 15e-3],  # riser
+            [-4.9e-3, 0, 3.5e-3],  # the outlet extension
+            [-5.1e-3, 0, 3.5e-3],  # beyond the DEM exit
+            [41.5e-3, 0, 16.1e-3],  # above the inlet
+            [20e-3, 0, 7.1e-3],  # above the tube
+            [37e-3, 0, 8e-3],  # in the solid inside the L's inner corner
+        ]
+    )
+    expect = [True, True, True, False, False, False, False]
+    np.testing.assert_array_equal(G.inside(x), expect)
+    np.testing.assert_array_equal(np.asarray(G.inside(jnp.asarray(x))), expect)
+    cone = G.pile_cone()
+    assert (cone.axis_x, cone.axis_y, cone.base_z) == (39e-3, 0.0, 0.0)
+    assert cone.base_radius == 0.8e-3 and cone.height == pytest.approx(1e-3)
+    np.testing.assert_array_equal(
+        cone.contains(np.array([[39e-3, 0, 0.5e-3], [39.5e-3, 0, 0.5e-3], [39e-3, 0, -1e-6]])),
+        [True, False, False],
+    )
+    assert cone.volume == pytest.approx(np.pi * 0.8e-3**2 * 1e-3 / 3)
+
+
+def test_dem_walls_refuse_geometries_they_cannot_represent():
+    with pytest.raises(ValueError, match="riser_x"):
+        ScreenHalerGeometry(riser_x=40e-3).dem_walls()
+    with pytest.raises(ValueError, match="plug_x"):
+        ScreenHalerGeometry(plug_x=20e-3).dem_walls()
+
+
+# --- distances and normals -----------------------------------------------------------
+
+
+def test_face_distances_and_normals():
+    inf = np.inf
+    x = np.array(
+        [
+            [20e-3, 0, 0.1e-3],  # tube floor
+            [20e-3, 3.4e-3, 3.5e-3],  # tube side
+            [20e-3, 0, -1e-6],  # 1 um behind the tube floor (penetrated)
+            [44.9e-3, 0, 10e-3],  # riser back wall
+            [41.5e-3, 1e-3, 15.9e-3],  # under the inlet disk
+            [41.5e-3, 0, 14e-3],  # riser centre, seen from the tube cylinder
+            [1e-3, 0, 3.5e-3],  # tube axis near the outlet, seen from the riser
+            [-5.1e-3, 0, 0.1e-3],  # beyond the open outlet end
+        ]
+    )
+    d, n = _distances(x)
+    expect = np.array(
+        [
+            [0.1e-3, inf, inf],
+            [0.1e-3, inf, inf],
+            [-1e-6, inf, inf],
+            [inf, 0.1e-3, 6e-3],
+            [inf, 2.5e-3, 0.1e-3],
+            [inf, 3.5e-3, 2e-3],
+            [3.5e-3, inf, inf],
+            [inf, inf, inf],
+        ]
+    ).T
+    np.testing.assert_allclose(d, expect, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(n[0, :3], [[0, 0, 1], [0, -1, 0], [0, 0, 1]], atol=1e-12)
+    np.testing.assert_allclose(n[1, 3], [-1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(n[2, 4], [0, 0, -1], atol=1e-12)
+
+
+def test_edge_closest_point_matches_dense_ellipse():
+    rng = np.random.default_rng(1)
+    near = _ellipse(rng.uniform(0, 2 * np.pi, 150)) + rng.normal(size=(150, 3)) * 3e-4
+    far = rng.uniform([-5e-3, -3.5e-3, 0], [45e-3, 3.5e-3, 16e-3], (150, 3))
+    p = np.concatenate([near, far])
+    q = np.asarray(edge_closest_point(jnp.asarray(p), R_TUBE, L))
+    d_bf = _brute_force_edge_distance(p)
+    d = np.linalg.norm(p - q, axis=1)
+    assert np.all(d <= d_bf + 1e-15)
+    np.testing.assert_allclose(d, d_bf, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(G.sdf(*q.T), 0.0, atol=1e-15)  # q lies on both cylinders
+
+
+def _patch_samples(x_or_z, theta, part):
+    """Surface points of one patch at the given axial coordinates and angles."""
+    a, t = (v.ravel() for v in np.meshgrid(x_or_z, theta, indexing="ij"))
+    if part == "tube":
+        pts = np.stack([a, R_TUBE * np.sin(t), R_TUBE - R_TUBE * np.cos(t)], -1)
+        return pts[pts[:, 0] + pts[:, 2] <= L]
+    pts = np.stack([X_RISER + R_TUBE * np.cos(t), R_TUBE * np.sin(t), a], -1)
+    return pts[pts[:, 0] + pts[:, 2] >= L]
+
+
+def _brute_force_distance(points):
+    """Distance to the elbow's surface (points within ~1 mm of the edge): nearest of
+    ~3e5 samples 20 um apart and of the dense edge, then of a 0.5 um grid on both
+    patches around that sample."""
+    from scipy.spatial import cKDTree
+
+    h = 20e-6
+    theta = np.arange(0.0, 2 * np.pi, h / R_TUBE)
+    edge = _ellipse(np.linspace(0, 2 * np.pi, 200_001))
+    samples = np.concatenate(
+        [
+            _patch_samples(np.arange(37e-3, L + h, h), theta, "tube"),
+            _patch_samples(np.arange(0.0, 8e-3, h), theta, "riser"),
+            edge,
+        ]
+    )
+    d0, k = cKDTree(samples).query(points)
+    off = np.arange(-2 * h, 2 * h, 0.5e-6)
+    out = []
+    for p, s, d in zip(points, samples[k], d0):
+        t_tube = np.arctan2(s[1], R_TUBE - s[2])
+        t_riser = np.arctan2(s[1], s[0] - X_RISER)
+        local = np.concatenate(
+            [
+                _patch_samples(s[0] + off, t_tube + off / R_TUBE, "tube"),
+                _patch_samples(s[2] + off, t_riser + off / R_TUBE, "riser"),
+                edge,
+            ]
+        )
+        out.append(min(d, np.min(np.linalg.norm(local - p, axis=1))))
+    return np.array(out)
+
+
+def test_nearest_wall_matches_brute_force_near_the_elbow():
+    """Near the edge, the smallest wall distance is the distance to the surface, and each
+    reported contact point p - d n lies on the surface."""
+    rng = np.random.default_rng(3)
+    p = _ellipse(rng.uniform(0, 2 * np.pi, 600)) + rng.normal(size=(600, 3)) * 1e-4
+    p = p[G.inside(p)][:80]
+    d, n = _distances(p)
+    d_min = np.min(d, axis=0)
+    d_bf = _brute_force_distance(p)
+    assert np.all(d_min <= d_bf + 1e-15)  # every sample lies on the surface
+    # ... and one lies within ~0.5 um of the true closest point
+    assert np.all(d_bf <= np.hypot(d_min, 0.5e-6) + 1e-12)
+    for k in range(2):  # tube and riser (the inlet disk is far from here)
+        ok = np.isfinite(d[k])
+        c = p[ok] - d[k, ok, None] * n[k, ok]
+        np.testing.assert_allclose(G.sdf(*c.T), 0.0, atol=1e-12)
+
+
+def _edge_frame(t):
+    """Edge point q(t) (3,) and the inward unit normals of the tube and riser there."""
+    q = _ellipse([t])[0]
+    n_tube = -np.array([0.0, q[1], q[2] - R_TUBE]) / R_TUBE
+    n_riser = -np.array([q[0] - X_RISER, q[1], 0.0]) / R_TUBE
+    return q, n_tube, n_riser
+
+
+def test_two_contacts_in_the_concave_corner_one_at_the_convex_edge():
+    """Along the bisector of the two faces' normals, ``eps`` from the edge: one contact
+    (the tube wall's edge) on the convex half of the ellipse, one per face on the
+    concave half; at the L's two corners with the analytic distances and normals."""
+    eps = 20e-6
+    d, n = _distances([[L - eps, 0, eps], [L - 2 * R_TUBE + eps, 0, 2 * R_TUBE - eps]])
+    np.testing.assert_allclose(d[:2, 0], [eps, eps], rtol=1e-9)  # outer (concave) corner
+    np.testing.assert_allclose(n[:2, 0], [[0, 0, 1], [-1, 0, 0]], atol=1e-12)
+    assert d[0, 1] == pytest.approx(np.sqrt(2) * eps, rel=1e-9) and np.isinf(d[1, 1])
+    np.testing.assert_allclose(n[0, 1], np.array([1, 0, -1]) / np.sqrt(2), atol=1e-9)
+    t = np.linspace(-np.pi, np.pi, 73)
+    t = t[np.abs(np.cos(t)) >= 0.2]  # near y = ±r the faces are nearly tangent
+    frames = [_edge_frame(s) for s in t]
+    n_t = np.array([f[1] for f in frames])
+    b = np.array([f[1] + f[2] for f in frames])
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    d, n = _distances(np.array([f[0] for f in frames]) + eps * b)
+    touching = d < R_CARRIER
+    convex = np.cos(t) > 0  # the inner corner's half of the ellipse
+    np.testing.assert_array_equal(touching[0], True)
+    np.testing.assert_array_equal(touching[1], ~convex)
+    np.testing.assert_array_equal(touching[2], False)
+    np.testing.assert_allclose(d[0, convex], eps, rtol=1e-9)
+    np.testing.assert_allclose(n[0, convex], b[convex], atol=1e-9)
+    face = eps * np.sum(b * n_t, axis=1)[~convex]
+    np.testing.assert_allclose(d[:2, ~convex], [face, face], rtol=0.01)
+
+
+def test_distance_gradient_is_the_normal_and_jit_vmap_work():
+    """For a distance to a surface ∇d = n: on both faces and at the edge (jax.grad under
+    jit and vmap, and central differences at the edge)."""
+    q, n_t, n_r = _edge_frame(0.7)
+    b = (n_t + n_r) / np.linalg.norm(n_t + n_r)
+    points = jnp.array([[20e-3, 1e-3, 0.5e-3], q + 30e-6 * b, [44.8e-3, 1e-3, 9e-3]])
+
+    @jax.jit
+    def grads(walls, x):
+        def dist(x, w):
+            return w.distance(x[None])[0][0]
+
+        return [jax.vmap(jax.grad(dist), in_axes=(0, None))(x, w) for w in walls]
+
+    tube, riser, _ = G.dem_walls()
+    grad = np.asarray(grads((tube, riser), points))
+    _, n = _distances(points)
+    assert np.all(np.isfinite(grad))
+    np.testing.assert_allclose(grad[0, :2], n[0, :2], atol=1e-9)  # tube face and edge
+    np.testing.assert_allclose(grad[1, 2], n[1, 2], atol=1e-9)  # riser face
+    h = 1e-9
+    shifted = points[1] + h * jnp.concatenate([jnp.eye(3), -jnp.eye(3)])
+    d = _distances(shifted)[0][0]
+    np.testing.assert_allclose((d[:3] - d[3:]) / (2 * h), b, atol=1e-6)
