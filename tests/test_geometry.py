@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 from jaxdpi import cfd
+from jaxdpi import materials as mat
 from jaxdpi.cfd import _geometry as geo
+from jaxdpi.dem import DEMConfig, DEMParams, Simulation, broadcast_params, make_particles
+from jaxdpi.dem.integrate import rebuild_lists, verlet_step
 from jaxdpi.geometry import ScreenHalerGeometry, edge_closest_point
 
 G = ScreenHalerGeometry()
@@ -297,3 +300,142 @@ def test_distance_gradient_is_the_normal_and_jit_vmap_work():
     shifted = points[1] + h * jnp.concatenate([jnp.eye(3), -jnp.eye(3)])
     d = _distances(shifted)[0][0]
     np.testing.assert_allclose((d[:3] - d[3:]) / (2 * h), b, atol=1e-6)
+
+
+# --- DEM runs with these walls ---------------------------------------------------------
+
+N_STEPS = 3000
+
+
+def _launches():
+    """(position, velocity) of a 70 um carrier aimed at the elbow's features: the edge
+    at t = 0 (inner corner), 0.7 (convex, off the symmetry plane), π/2 (where the
+    cylinders are tangent), 2.4 (concave) and π (outer corner), each starting 10 um
+    clear of the walls with 1 m/s into the edge plus 0.5 m/s along it; a carrier
+    rolling along the floor into the outer corner; one thrown into the riser's top
+    rim (riser wall and inlet disk)."""
+    out = []
+    for t in (0.0, 0.7, 0.5 * np.pi, 2.4, np.pi):
+        q, n_t, n_r = _edge_frame(t)
+        b = (n_t + n_r) / np.linalg.norm(n_t + n_r)
+        tangent = np.cross(n_t, n_r) if t not in (0.5 * np.pi,) else np.array([1.0, 0, -1])
+        tangent = tangent / np.linalg.norm(tangent)
+        x = q + (R_CARRIER + 10e-6) / (b @ n_t) * b
+        out.append((x, -1.0 * b + 0.5 * tangent))
+    out.append((np.array([L - R_CARRIER - 60e-6, 0.0, R_CARRIER]), np.array([0.8, 0.0, 0.0])))
+    gap = R_CARRIER + 10e-6
+    out.append((np.array([L - gap, 0.0, G.riser_top - gap]), np.array([0.7, 0.3, 0.7])))
+    return out
+
+
+def _rest_overlap():
+    """Hertz overlap (m) at which the floor carries a carrier's weight (at y = 0 the
+    contact law treats the wall as flat): (4/3) Y* sqrt(R) delta^1.5 = m g."""
+    params = DEMParams.create()
+    y_star = float(
+        mat.effective_young(
+            params.young[0], params.poisson[0], params.young_wall, params.poisson_wall
+        )
+    )
+    mass = float(np.asarray(make_particles([[0.0, 0, 0]], R_CARRIER).mass)[0])
+    return (3.0 * mass * 9.81 / (4.0 * y_star * np.sqrt(R_CARRIER))) ** (2.0 / 3.0)
+
+
+@pytest.fixture(scope="module")
+def elbow_runs():
+    """The launches without wall friction (members 0..6), with the paper's (7..13), and
+    two carriers resting on the floor (14, 15): per step the centre, every wall's
+    distance, normal and force on the particle."""
+    walls = G.dem_walls()
+    launches = _launches()
+    x_rest = [[20e-3, 0.0, R_CARRIER - _rest_overlap()], [39e-3, 0.0, R_CARRIER - _rest_overlap()]]
+    members = [(x, v) for x, v in launches] * 2 + [(x, [0.0, 0, 0]) for x in x_rest]
+    particles = [make_particles([x], R_CARRIER, v=[v]) for x, v in members]
+    sim = Simulation(
+        particles[0],
+        walls=walls,
+        config=DEMConfig(skin=5e-6, cohesion=False, interactions=()),
+        max_speed=2.0,
+    )
+    k = len(launches)
+    friction = np.array([0.0] * k + [1.0] * (k + 2))
+    params = broadcast_params(
+        sim.params,
+        len(members),
+        mu_s_wall=friction * sim.params.mu_s_wall,
+        mu_r_wall=friction * sim.params.mu_r_wall,
+    )
+    states = sim.init_batch(particles, params)
+    config, dt = sim.config, sim.dt
+
+    def observe(params, s):
+        x = s.particles.x
+        d, n = zip(*(w.distance(x) for w in walls))
+        f = s.force - s.particles.total_mass[:, None] * params.gravity  # all walls together
+        return x[0], jnp.stack(d)[:, 0], jnp.stack(n)[:, 0], f[0]
+
+    @jax.jit
+    @jax.vmap
+    def run(params, state):
+        def body(s, _):
+            s = verlet_step(params, config, walls, rebuild_lists(walls, s), dt)
+            return s, observe(params, s)
+
+        return jax.lax.scan(body, state, None, length=N_STEPS)[1]
+
+    x, d, n, f = (np.asarray(a) for a in run(params, states))
+    mass = float(np.asarray(particles[0].mass)[0])
+    return dict(x=x, d=d, n=n, f=f, n_launch=k, mass=mass, dt=dt, x0=np.array(x_rest))
+
+
+def test_launched_carriers_stay_inside_and_walls_push_along_the_normal(elbow_runs):
+    """Every step: centre inside, no wall closer than 0.98 radius. Without friction the
+    walls' force lies along the touching walls' normals (in their span at the concave
+    corner), and each normal is -grad sdf at its contact point on a face, or the direction
+    from the closest edge point (brute force) at the edge."""
+    r = elbow_runs
+    k = r["n_launch"]
+    x, d, n, f = (r[key][: 2 * k] for key in "xdnf")
+    assert np.all(G.inside(x.reshape(-1, 3)))
+    assert np.min(d) > 0.98 * R_CARRIER
+    touching = d[:k] < R_CARRIER  # (member, step, wall), frictionless members
+    count = touching.sum(axis=2)
+    assert np.any(touching[:, :, 0] & touching[:, :, 1])  # the concave corner was hit
+    assert np.all(np.linalg.norm(f[:k][count == 0], axis=1) == 0.0)
+    for m, s in zip(*np.nonzero(count)):
+        normals = n[m, s][touching[m, s]]  # (1 or 2, 3)
+        coef = np.linalg.lstsq(normals.T, f[m, s], rcond=None)[0]
+        residual = f[m, s] - normals.T @ coef
+        assert np.linalg.norm(residual) <= 1e-9 * np.linalg.norm(f[m, s]), (m, s)
+    nx, dx = n[:k][touching], d[:k][touching]
+    px = np.repeat(x[:k, :, None], 3, axis=2)[touching]
+    which = np.nonzero(touching)[2]
+    c = px - dx[:, None] * nx  # contact points, on the surface
+    inlet = which == 2
+    assert np.any(inlet)
+    np.testing.assert_allclose(c[inlet, 2], G.riser_top, rtol=1e-15)
+    np.testing.assert_array_equal(nx[inlet], [[0.0, 0.0, -1.0]] * int(inlet.sum()))
+    np.testing.assert_allclose(G.sdf(*c[~inlet].T), 0.0, atol=1e-12)
+    edge = (which == 0) & (np.abs(c[:, 0] + c[:, 2] - L) < 1e-12)
+    face = ~edge & ~inlet
+    assert np.any(edge) and np.any(face)
+    grad_sdf = np.asarray(jax.vmap(jax.grad(lambda p: G.sdf(*p)))(jnp.asarray(c[face])))
+    np.testing.assert_allclose(nx[face], -grad_sdf, atol=1e-9)
+    every = max(1, int(edge.sum()) // 100)
+    pe, ne, de = px[edge][::every], nx[edge][::every], dx[edge][::every]
+    np.testing.assert_allclose(de, _brute_force_edge_distance(pe), rtol=0, atol=1e-13)
+    q = pe - de[:, None] * ne
+    np.testing.assert_allclose(np.linalg.norm(pe - q, axis=1), de, rtol=1e-12)
+
+
+def test_carrier_resting_on_the_tube_floor_stays_put(elbow_runs):
+    """Under gravity, at rest on the floor with the overlap that carries its weight
+    (mid-tube and at the pile site, 39 mm): over 3000 steps it moves less than 1e-13 m
+    and the floor pushes up with its weight, the riser and inlet untouched."""
+    r = elbow_runs
+    x, f = r["x"][-2:], r["f"][-2:]  # f: the walls' force
+    assert np.max(np.linalg.norm(x - r["x0"][:, None], axis=-1)) < 1e-13
+    weight = r["mass"] * 9.81
+    np.testing.assert_allclose(f[..., 2], weight, rtol=1e-6)
+    np.testing.assert_allclose(f[..., :2], 0.0, atol=1e-9 * weight)
+    assert np.all(r["d"][-2:, :, 1:] > R_CARRIER)  # the floor is the only contact
