@@ -246,10 +246,11 @@ def edge_closest_point(p, r, length, newton_steps=12):
     c = (length − r, 0, r), u = (−1, 0, 1)/√2, v = (0, 1, 0), a = √2 r, b = r. By
     symmetry the search runs in the quadrant of the in-plane coordinates (|X|, |Y|),
     where the stationarity condition g(t) = 0 with g(0) ≤ 0 ≤ g(π/2) has one root for
-    every point outside the ellipse's evolute (all points within r/√2 of the edge):
-    Newton steps from t = atan2(a|Y|, b|X|), falling back to bisection of the kept
-    bracket when a step would leave it. Fixed iteration count: jit/vmap-safe and
-    differentiable.
+    every point outside the ellipse's evolute (whose nearest approach to the ellipse is
+    the smallest radius of curvature, r/√2, far beyond contact range): Newton steps from
+    t = atan2(a|Y|, b|X|), falling back to bisection of the kept bracket when a step
+    would leave it. Deeper inside, q is still a point of the ellipse, so |p − q| never
+    understates the distance. Fixed iteration count: jit/vmap-safe and differentiable.
     """
     a, b = _SQRT2 * r, r
     c = jnp.array([length - r, 0.0, r])
