@@ -245,12 +245,13 @@ def edge_closest_point(p, r, length, newton_steps=12):
     plane x + z = length: q(t) = c + a cos t u + b sin t v with centre
     c = (length − r, 0, r), u = (−1, 0, 1)/√2, v = (0, 1, 0), a = √2 r, b = r. By
     symmetry the search runs in the quadrant of the in-plane coordinates (|X|, |Y|),
-    where the stationarity condition g(t) = 0 with g(0) ≤ 0 ≤ g(π/2) has one root for
-    every point outside the ellipse's evolute (whose nearest approach to the ellipse is
-    the smallest radius of curvature, r/√2, far beyond contact range): Newton steps from
-    t = atan2(a|Y|, b|X|), falling back to bisection of the kept bracket when a step
-    would leave it. Deeper inside, q is still a point of the ellipse, so |p − q| never
-    understates the distance. Fixed iteration count: jit/vmap-safe and differentiable.
+    where the stationarity condition g(t) = 0 has g(0) ≤ 0 ≤ g(π/2) and one root for
+    points outside the ellipse's evolute: Newton steps from t = atan2(a|Y|, b|X|),
+    falling back to bisection of the kept bracket when a step would leave it. (With
+    a = √2 b the evolute's cusps reach the minor vertices y = ±r, where the cylinders are
+    tangent; the tests compare with brute force there and over the whole device.) q is
+    always a point of the ellipse, so |p − q| never understates the distance. Fixed
+    iteration count: jit/vmap-safe and differentiable.
     """
     a, b = _SQRT2 * r, r
     c = jnp.array([length - r, 0.0, r])
