@@ -1,53 +1,113 @@
-"""Checkpointed runs resume where they stopped and give the uninterrupted result."""
+"""Checkpoints: JSON header checked before the leaves, no pickles, atomic, bit-identical resume."""
+
+import json
+import pickle
 
 import numpy as np
 import pytest
 
-from jaxdpi.io.checkpoint import load_state, save_state
+from jaxdpi.io import checkpoint as ck
+from jaxdpi.runner import Interrupted, run_dem
 
 from dem_cases import sphere_on_wall
 
 
-class Interrupt(Exception):
-    pass
+def _interrupt_after_saves(monkeypatch, sim, n):
+    """Ctrl-C in the compiled chunk that follows the n-th checkpoint save."""
+    real_save, real_advance = ck.save, sim._advance
+    calls = {"n": 0}
+
+    def counting_save(*a, **k):
+        calls["n"] += 1
+        return real_save(*a, **k)
+
+    def advance(*a, **k):
+        if calls["n"] == n:
+            raise KeyboardInterrupt
+        return real_advance(*a, **k)
+
+    monkeypatch.setattr(ck, "save", counting_save)
+    monkeypatch.setattr(sim, "_advance", advance)
 
 
-def test_interrupted_run_resumes_from_checkpoint(tmp_path, monkeypatch):
+def test_interrupted_dem_run_resumes_bit_identically(tmp_path, monkeypatch):
     sim, st = sphere_on_wall(0.3, gap=20e-9, dt=1e-9)
     full = sim.run(st, 600, chunk_steps=100)
-    ckpt = tmp_path / "run.ckpt"
-    calls = {"n": 0}
-    real_save = save_state
-
-    def save_then_crash(path, state, meta=None):
-        real_save(path, state, meta)
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise Interrupt  # the machine dies after the third chunk was saved
-
-    import jaxdpi.dem.simulation as simulation
-
-    monkeypatch.setattr(simulation, "save_state", save_then_crash)
-    with pytest.raises(Interrupt):
-        sim.run(st, 600, chunk_steps=100, checkpoint=ckpt)
-    saved, meta = load_state(ckpt)
-    assert int(saved.step) == 300 and meta == {"start_step": 0, "target_step": 600}
-    monkeypatch.setattr(simulation, "save_state", real_save)
-    resumed = sim.run(st, 600, chunk_steps=100, checkpoint=ckpt)
-    np.testing.assert_array_equal(np.asarray(resumed.particles.x), np.asarray(full.particles.x))
-    np.testing.assert_array_equal(np.asarray(resumed.particles.v), np.asarray(full.particles.v))
-    with pytest.raises(ValueError, match="belongs to a run from step 0 to 600"):
-        sim.run(st, 700, checkpoint=ckpt)
+    path = tmp_path / "run.json"
+    _interrupt_after_saves(monkeypatch, sim, 3)
+    with pytest.raises(
+        Interrupted, match=r"interrupted after 3/6 chunks, last checkpoint after chunk 3/6"
+    ):
+        run_dem(sim, st, 600, chunk_steps=100, checkpoint=path, quiet=True)
+    monkeypatch.undo()
+    header = ck.read_header(path, kind="dem")
+    assert header["progress"]["chunks_done"] == 3
+    assert header["settings"]["start_step"] == 0 and header["settings"]["target_step"] == 600
+    resumed = run_dem(sim, st, 600, chunk_steps=100, checkpoint=path, quiet=True)
+    assert int(resumed.step) == 600
+    for name in ("x", "v", "omega"):
+        np.testing.assert_array_equal(
+            np.asarray(getattr(resumed.particles, name)), np.asarray(getattr(full.particles, name))
+        )
+    with pytest.raises(ValueError, match="belongs to another run .*target_step = 600"):
+        run_dem(sim, st, 700, chunk_steps=100, checkpoint=path, quiet=True)
 
 
-def test_checkpoint_write_is_atomic(tmp_path):
+def test_header_names_versions_settings_and_leaves(tmp_path):
     sim, st = sphere_on_wall(0.3, gap=20e-9, dt=1e-9)
-    path = tmp_path / "a.ckpt"
-    save_state(path, st, {"k": 1})
-    assert [p.name for p in tmp_path.iterdir()] == ["a.ckpt"]  # no temporary left behind
-    loaded, meta = load_state(path)
-    assert meta == {"k": 1}
+    path = tmp_path / "a.json"
+    ck.save(path, st, kind="dem", settings={"k": 1}, progress={"chunks_done": 2})
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert len(files) == 2 and files[1] == "a.json"  # no temporary left behind
+    header = json.loads(path.read_text())
+    assert header["format"] == "jaxdpi-checkpoint" and header["format_version"] == 2
+    assert header["config_hash"] == ck.config_hash({"k": 1})
+    assert {"jaxdpi_version", "jax_version", "written"} <= set(header)
+    assert header["leaves"]["file"] == files[0]
+    loaded, h = ck.load(path, st, kind="dem", settings={"k": 1})
+    assert h["progress"] == {"chunks_done": 2}
     np.testing.assert_array_equal(np.asarray(loaded.particles.x), np.asarray(st.particles.x))
-    (tmp_path / "junk").write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="not a readable jaxdpi checkpoint"):
-        load_state(tmp_path / "junk")
+    # a second save replaces the leaves file and removes the old one
+    moved = st.particles.x + 1e-9
+    import equinox as eqx
+
+    ck.save(path, eqx.tree_at(lambda s: s.particles.x, st, moved), kind="dem", settings={"k": 1})
+    assert len(list(tmp_path.iterdir())) == 2
+    with pytest.raises(ck.SettingsDiffer, match=r"k = 2 \(run: 1\)"):
+        ck.load(path, st, kind="dem", settings={"k": 2})
+    with pytest.raises(ck.CheckpointError, match="written by a 'dem' run, not a 'gas' run"):
+        ck.read_header(path, kind="gas")
+
+
+def test_bad_checkpoints_are_refused_before_anything_runs(tmp_path):
+    sim, st = sphere_on_wall(0.3, gap=20e-9, dt=1e-9)
+    ran = tmp_path / "ran"
+
+    class Payload:  # unpickling this would create a file
+        def __reduce__(self):
+            return (open, (str(ran), "w"))
+
+    old = tmp_path / "checkpoint.pkl"
+    old.write_bytes(pickle.dumps({"format": "jaxdpi-checkpoint-1", "state": Payload()}))
+    for path in (old, tmp_path / "renamed.json"):
+        if path != old:
+            path.write_bytes(old.read_bytes())
+        with pytest.raises(ck.CheckpointError, match="pickle checkpoint of jaxdpi 0.1"):
+            ck.load(path, st)
+    assert not ran.exists()
+    (tmp_path / "junk.json").write_text("not json")
+    with pytest.raises(ck.CheckpointError, match="not a jaxdpi checkpoint header"):
+        ck.read_header(tmp_path / "junk.json")
+    good = tmp_path / "good.json"
+    header = ck.save(good, st, kind="dem", settings={})
+    leaves = tmp_path / header["leaves"]["file"]
+    data = bytearray(leaves.read_bytes())
+    data[-1] ^= 1
+    leaves.write_bytes(bytes(data))
+    with pytest.raises(ck.CheckpointError, match="does not match its header"):
+        ck.load(good, st)
+    other, _ = sphere_on_wall(0.3, gap=20e-9, dt=1e-9)
+    two = run_dem(other, st, 0, quiet=True)  # same structure: fits
+    ck.save(good, two, kind="dem", settings={})
+    with pytest.raises(ck.CheckpointError, match="does not fit this run"):
+        ck.load(good, st.particles)

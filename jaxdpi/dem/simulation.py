@@ -3,12 +3,10 @@
 ``Simulation`` is the user-facing object; everything it runs is the pure, jit-compiled
 code in :mod:`jaxdpi.dem.integrate`. Between compiled chunks (never inside ``jit``) it
 rebuilds neighbour lists, reallocates lists that overflowed, checks the state for
-NaN/Inf and reports progress.
+NaN/Inf. It does no I/O: progress bars and checkpoints are :mod:`jaxdpi.runner`'s.
 """
 
 from __future__ import annotations
-
-import os
 
 import equinox as eqx
 import jax
@@ -33,8 +31,6 @@ from jaxdpi.dem.neighbors import (
 from jaxdpi.dem.params import DEMConfig, DEMParams, validate_params
 from jaxdpi.dem.particles import Particles
 from jaxdpi.dem.timestep import advise, check_time_step
-from jaxdpi.io.checkpoint import load_state, save_state
-from jaxdpi.progress import Progress
 
 
 class NonFiniteStateError(FloatingPointError):
@@ -279,80 +275,93 @@ class Simulation:
         n_steps: int,
         params=None,
         chunk_steps=5000,
-        progress=False,
-        label="dem",
+        on_chunk=None,
+        progress=None,
         checkpoint=None,
     ):
-        """Advance ``state`` by ``n_steps`` steps (host-driven chunks).
+        """Advance ``state`` by ``n_steps`` steps (host-driven chunks of ``chunk_steps``).
 
-        With ``checkpoint`` (a file path) the state is saved atomically after every chunk,
-        and a run started again with the same state, step count and path resumes from
-        the last saved chunk instead of starting over.
+        ``on_chunk(state)``, if given, is called after every chunk. The DEM core draws no
+        progress bar and writes no checkpoint: for those use
+        ``jaxdpi.runner.run_dem(sim, state, n_steps, checkpoint=path)``.
         """
+        if progress or checkpoint is not None:
+            raise TypeError(
+                "Simulation.run draws no progress bar and writes no checkpoint (the DEM core "
+                "does no I/O): use jaxdpi.runner.run_dem(sim, state, n_steps, progress=True, "
+                "checkpoint=path)"
+            )
         params = self.params if params is None else params
-        return self._drive(state, n_steps, params, False, chunk_steps, progress, label, checkpoint)
+        return self._drive(state, n_steps, params, False, chunk_steps, on_chunk)
 
-    def run_batch(
-        self,
-        states: DEMState,
-        n_steps: int,
-        params_batch,
-        chunk_steps=5000,
-        progress=False,
-        label="dem batch",
-    ):
+    def run_batch(self, states: DEMState, n_steps: int, params_batch, chunk_steps=5000):
         """Advance a stacked batch of states (see :meth:`init_batch`) with batched params."""
         validate_params(params_batch)
-        return self._drive(states, n_steps, params_batch, True, chunk_steps, progress, label, None)
+        return self._drive(states, n_steps, params_batch, True, chunk_steps, None)
 
-    def _drive(self, state, n_steps, params, batched, chunk_steps, progress, label, checkpoint):
+    def _drive(self, state, n_steps, params, batched, chunk_steps, on_chunk):
         n_steps = int(n_steps)
         if n_steps < 0:
             raise ValueError(f"n_steps must be >= 0, got {n_steps}")
         if not chunk_steps >= 1:
             raise ValueError(f"chunk_steps must be >= 1, got {chunk_steps}")
-        if batched and np.unique(np.asarray(state.step)).size > 1:
-            raise ValueError(
-                "the members of a batch must be at the same step (they advance in lock-step)"
-            )
-        start0 = int(np.max(np.asarray(state.step)))
-        if checkpoint is not None and os.path.exists(checkpoint):
-            saved, meta = load_state(checkpoint)
-            if meta.get("start_step") != start0 or meta.get("target_step") != start0 + n_steps:
-                raise ValueError(
-                    f"checkpoint {checkpoint} belongs to a run from step {meta.get('start_step')} to "
-                    f"{meta.get('target_step')}, not {start0} to {start0 + n_steps}; remove it or pass another path"
-                )
-            state = saved  # resume the interrupted run
-        # The stored forces belong to whatever parameters made them; recompute them with
-        # these parameters so the first half kick is consistent (a no-op otherwise).
+        target = int(np.max(np.asarray(state.step))) + n_steps
+        state = self.prepare(state, params, batched)
+        advance = self.chunk_fn(params, chunk_steps, target=target, batched=batched)
+        while np.any(np.asarray(state.step) < target):
+            state = advance(state)
+            if on_chunk is not None:
+                on_chunk(state)
+        return state
+
+    def prepare(self, state: DEMState, params=None, batched=False) -> DEMState:
+        """``state`` with its forces recomputed with ``params``, ready for a run.
+
+        The stored forces belong to whatever parameters made them; the first half kick
+        must use these parameters' forces (a no-op when they are the same).
+        """
+        params = self.params if params is None else params
         if batched:
-            state = self._refresh_batch(params, self.config, self.walls, state, self.dt)
-        else:
-            state = self._refresh(params, self.config, self.walls, state, self.dt)
-        start = np.full_like(np.asarray(state.step), start0)
-        target = start + n_steps
-        last_rebuild_step = np.full_like(start, -1)
-        with Progress(n_steps, label, enabled=progress) as bar:
+            if np.unique(np.asarray(state.step)).size > 1:
+                raise ValueError(
+                    "the members of a batch must be at the same step (they advance in lock-step)"
+                )
+            return self._refresh_batch(params, self.config, self.walls, state, self.dt)
+        return self._refresh(params, self.config, self.walls, state, self.dt)
+
+    def chunk_fn(self, params, chunk_steps: int, *, target: int, batched=False):
+        """``advance_chunk(state) -> state``: ``chunk_steps`` steps (fewer at ``target``).
+
+        Between compiled calls (host side) it checks the state for NaN/Inf and rebuilds
+        the neighbour lists when a particle moved half the skin, growing lists that
+        overflow. ``state`` must have been through :meth:`prepare`. This is the
+        ``advance_chunk`` that :func:`jaxdpi.runner.drive` drives.
+        """
+        params = self.params if params is None else params
+        chunk_steps, target = int(chunk_steps), int(target)
+        last_rebuild_step = [None]
+
+        def advance_chunk(state):
+            end = np.minimum(np.asarray(state.step) + chunk_steps, target)
             while True:
-                steps = np.asarray(state.step)
-                remaining = target - steps
+                remaining = end - np.asarray(state.step)
                 if np.all(remaining <= 0):
-                    break
-                todo = np.minimum(remaining, chunk_steps)
+                    return state
+                todo = int(np.max(remaining))
                 if batched:
                     state, stopped = self._advance_batch(
-                        params, self.config, self.walls, state, int(np.max(todo)), self.dt
+                        params, self.config, self.walls, state, todo, self.dt
                     )
                 else:
                     state, stopped = self._advance(
-                        params, self.config, self.walls, state, int(todo), self.dt
+                        params, self.config, self.walls, state, todo, self.dt
                     )
                 self.check_finite(state)
                 stopped = np.asarray(stopped)
                 if np.any(stopped):
                     steps = np.asarray(state.step)
-                    stalled = stopped & (steps == last_rebuild_step)
+                    last = last_rebuild_step[0]
+                    stalled = stopped & (steps == last) if last is not None else stopped & False
                     if np.any(stalled):
                         raise RuntimeError(
                             "a particle moved more than skin/2 "
@@ -360,12 +369,9 @@ class Simulation:
                             "the time step is too large for the velocities, or increase DEMConfig.skin"
                         )
                     state = self.rebuild(state, batched)
-                    last_rebuild_step = np.asarray(state.step).copy()
-                bar.update(int(np.min(np.asarray(state.step) - start)))
-                if checkpoint is not None:
-                    meta = {"start_step": start0, "target_step": start0 + n_steps}
-                    save_state(checkpoint, state, meta)
-        return state
+                    last_rebuild_step[0] = np.asarray(state.step).copy()
+
+        return advance_chunk
 
     def rebuild(self, state: DEMState, batched=False) -> DEMState:
         """Rebuild all lists at the current positions, reallocating any that overflow."""

@@ -365,7 +365,7 @@ def form_agglomerates(
     attached_fn = _loose_fraction_fn(spec)
     landing = np.zeros(b, np.int64)
     max_steps = int(round(max_landing_time / dt))
-    from jaxdpi.progress import Progress
+    from jaxdpi.runner.progress import Progress
 
     with Progress(max_steps, "forming", enabled=progress) as bar:
         while True:

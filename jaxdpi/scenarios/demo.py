@@ -38,6 +38,7 @@ def run_demo(n_api=40, speed=1.0, hamaker=1e-19, seed=0, dt=2e-9, progress=True,
     import jax
 
     from jaxdpi.dem import DEMConfig, DEMParams, PlaneWall, Simulation, make_particles
+    from jaxdpi.runner import run_dem
 
     if not speed > 0:
         raise ValueError(f"speed (normal impact speed) must be > 0 m/s, got {speed}")
@@ -66,7 +67,7 @@ def run_demo(n_api=40, speed=1.0, hamaker=1e-19, seed=0, dt=2e-9, progress=True,
     t0 = time.perf_counter()
     state = sim.init_state()
     n_steps = int(round(8.0e-6 / dt))  # 8 us: impact (~0.5 us), rebound, API flying off
-    state = sim.run(state, n_steps, progress=progress, label="impact")
+    state = run_dem(sim, state, n_steps, progress=progress, label="impact")
     jax.block_until_ready(state)
     wall_time = time.perf_counter() - t0
     x = np.asarray(state.particles.x)

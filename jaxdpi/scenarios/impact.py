@@ -68,7 +68,7 @@ from jaxdpi.dem import (
     check_time_step,
 )
 from jaxdpi.dem.particles import Particles
-from jaxdpi.progress import Progress
+from jaxdpi.runner.progress import Progress
 from jaxdpi.scenarios import _batch
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, agglomerate_particles, formation_params
 

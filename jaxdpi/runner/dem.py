@@ -1,0 +1,140 @@
+"""DEM runs on the common runner: progress bar, checkpoints and resume for a Simulation.
+
+``Simulation.run`` (in the pure core) advances a state and does no I/O; this module adds
+what a long run wants around it::
+
+    from jaxdpi.runner import run_dem
+    state = run_dem(sim, sim.init_state(), 200_000, checkpoint="run/dem.json")
+
+Rerunning the same call after an interruption resumes from the last chunk; the result
+is the same, bit for bit, as an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import equinox as eqx
+import numpy as np
+
+from jaxdpi.dem.neighbors import _per_member, _resize, resize_wall_list
+from jaxdpi.io.checkpoint import SettingsDiffer
+from jaxdpi.runner.loop import drive
+from jaxdpi.runner.progress import Progress
+from jaxdpi.runner.resume import Checkpoint
+
+
+def list_sizes(state) -> dict:
+    """The static sizes of a DEM state's lists (they grow during a run), JSON-ready."""
+    return {
+        "pair_lists": [[pl.capacity, pl.per_cell] for pl in state.pair_lists],
+        "wall_lists": [wl.capacity for wl in state.wall_lists],
+    }
+
+
+def with_list_sizes(state, sizes: dict, batched: bool = False):
+    """``state`` with its lists resized to ``sizes`` (a template for a checkpoint)."""
+    n = state.particles.x.shape[-2]
+    pairs = [[int(c), int(p)] for c, p in sizes["pair_lists"]]
+    walls = [int(c) for c in sizes["wall_lists"]]
+    if len(pairs) != len(state.pair_lists) or len(walls) != len(state.wall_lists):
+        raise ValueError("the checkpoint's neighbour lists do not match this simulation's")
+    lists = tuple(
+        _per_member(partial(_resize, n=n, capacity=c, per_cell=p), pl, batched)
+        for pl, (c, p) in zip(state.pair_lists, pairs)
+    )
+    wall_lists = tuple(
+        _per_member(partial(resize_wall_list, n=n, capacity=c), wl, batched)
+        for wl, c in zip(state.wall_lists, walls)
+    )
+    return eqx.tree_at(lambda s: (s.pair_lists, s.wall_lists), state, (lists, wall_lists))
+
+
+def run_dem(
+    sim,
+    state,
+    n_steps: int,
+    *,
+    params=None,
+    chunk_steps: int = 5000,
+    batched: bool = False,
+    checkpoint=None,
+    progress: bool = True,
+    quiet: bool = False,
+    label: str = "dem",
+):
+    """Advance a :class:`jaxdpi.dem.Simulation` state by ``n_steps`` with the runner.
+
+    Args:
+        sim: the Simulation. state: its state (batched if ``batched``).
+        n_steps: steps to take. params: DEMParams (default ``sim.params``; batched
+            params for a batch). chunk_steps: steps per chunk (checkpoint interval).
+        checkpoint: optional header path (``.json``) written after every chunk; if it
+            exists, the run resumes from it (it must belong to the same start and
+            target step, chunking, time step and particle count).
+        progress, quiet: draw a progress bar over steps (not if ``quiet``).
+        label: the bar's label.
+
+    Returns:
+        The state after ``n_steps`` steps.
+
+    Raises:
+        ValueError: the checkpoint belongs to another run (named), bad arguments.
+        jaxdpi.runner.Interrupted: Ctrl-C (the last checkpoint is intact).
+    """
+    params = sim.params if params is None else params
+    n_steps, chunk_steps = int(n_steps), int(chunk_steps)
+    if n_steps < 0:
+        raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+    if not chunk_steps >= 1:
+        raise ValueError(f"chunk_steps must be >= 1, got {chunk_steps}")
+    start = int(np.max(np.asarray(state.step)))
+    target = start + n_steps
+    n_chunks = math.ceil(n_steps / chunk_steps)
+    start_chunk = 0
+    ck = None
+    if checkpoint is not None:
+        settings = {
+            "start_step": start,
+            "target_step": target,
+            "chunk_steps": chunk_steps,
+            "dt": sim.dt,
+            "n_particles": int(state.particles.x.shape[-2]),
+            "batched": bool(batched),
+        }
+        ck = Checkpoint(checkpoint, kind="dem", settings=settings, skeleton=list_sizes)
+        if ck.exists():
+            try:
+                ck.header()
+            except SettingsDiffer as exc:
+                saved = {k: s for k, (_, s) in exc.differ.items()}
+                raise ValueError(
+                    f"checkpoint {checkpoint} belongs to another run "
+                    f"({', '.join(f'{k} = {v!r}' for k, v in saved.items())}), not steps "
+                    f"{start} to {target} in chunks of {chunk_steps}: remove it or pass "
+                    "another path"
+                ) from None
+            template = state
+            state, start_chunk, _, _ = ck.load(
+                lambda h: with_list_sizes(template, h["skeleton"], batched)
+            )
+    state = sim.prepare(state, params, batched)
+    advance = sim.chunk_fn(params, chunk_steps, target=target, batched=batched)
+    bar = Progress(
+        n_steps,
+        label,
+        enabled=progress and not quiet,
+        initial=min(start_chunk * chunk_steps, n_steps),
+    )
+    return drive(
+        advance,
+        state,
+        n_chunks=n_chunks,
+        start_chunk=start_chunk,
+        checkpoint=ck,
+        progress=bar,
+        measure=lambda _k, s: int(np.min(np.asarray(s.step))) - start,
+        label=label,
+        quiet=quiet,
+    )
