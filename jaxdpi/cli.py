@@ -42,7 +42,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt as exc:  # Ctrl-C: one line, the last checkpoint is intact
+        from jaxdpi.runner import Interrupted
+
+        if isinstance(exc, Interrupted) and exc.checkpointed is not None:
+            hint = "; run the same command with --resume to continue"
+        else:
+            hint = ""
+        text = str(exc) if isinstance(exc, Interrupted) else "interrupted"
+        print(f"jaxdpi {args.command}: {text}{hint}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -1,16 +1,14 @@
-"""Host loop for long gas runs: jitted chunks, progress and output between them.
+"""The pieces a long gas run hands to :func:`jaxdpi.runner.drive`: chunking, the
+compiled chunk and the stability check (no I/O here; the loop is the runner's).
 
-Inside a chunk the state advances by ``lax.fori_loop`` (no I/O in jit);
-between chunks the host prints progress, checks the Courant number against
-the measured peak speed and hands the state to ``on_chunk`` (snapshots).
+Inside a chunk the state advances by ``lax.fori_loop``; between chunks the host checks
+the Courant number against the measured peak speed (the inlet-based Δt check cannot
+foresee jets).
 """
 
 from __future__ import annotations
 
 import math
-import time as _time
-
-import jax
 
 from jaxdpi.cfd import _diagnostics
 from jaxdpi.cfd._setup import CFL_MAX
@@ -28,61 +26,29 @@ def chunking(params: GasParams, duration: float, n_chunks: int) -> tuple[int, in
     return n_chunks, int(math.ceil(n_total / n_chunks))
 
 
-def run(
-    params: GasParams,
-    state: GasState,
-    duration: float,
-    n_chunks: int,
-    on_chunk=None,
-    log=print,
-    *,
-    start_chunk: int = 0,
-    timing: tuple[int, float] = (0, 0.0),
-):
-    """Advance ``state`` by ``duration`` [s] in ``n_chunks`` equal jitted chunks.
+def chunk_fn(params: GasParams, steps_per_chunk: int):
+    """``advance_chunk(state) -> state``: ``steps_per_chunk`` steps, compiled once."""
+    n = int(steps_per_chunk)
 
-    ``start_chunk`` > 0 continues a run whose first chunks are done (``state``
-    is the state after them, ``timing`` their ``(timed steps, seconds)``).
-    ``on_chunk(state, diag, progress)`` is called after every chunk with
-    ``progress = {"chunks_done", "timed_steps", "timed_s"}``.
+    def advance_chunk(state: GasState) -> GasState:
+        return advance_jit(params, state, n)
 
-    Returns ``(state, seconds_per_step)`` where the timing excludes the first
-    chunk of each session (compilation). Raises ``FloatingPointError`` if the
-    flow exceeds the CFL limit (the inlet-based Δt check cannot foresee jets)
-    or turns NaN.
-    """
-    dt = float(params.dt)
-    n_chunks, per_chunk = chunking(params, duration, n_chunks)
-    n_total = per_chunk * n_chunks
-    h = params.config.spacing
-    timed_steps, timed_s = timing
-    done = start_chunk * per_chunk
-    for k in range(start_chunk, n_chunks):
-        n = per_chunk
-        t0 = _time.perf_counter()
-        state = advance_jit(params, state, n)
-        jax.block_until_ready(state.u)
-        elapsed = _time.perf_counter() - t0
-        if k > start_chunk or n_chunks - start_chunk == 1:
-            timed_steps, timed_s = timed_steps + n, timed_s + elapsed
-        done += n
-        diag = _diagnostics.inlet_outlet(params, state)
-        courant = diag["max_speed"] * dt / h
-        log(
-            f"[gas] chunk {k + 1}/{n_chunks}: t = {1e3 * float(state.t):.3f} ms, "
-            f"{done}/{n_total} steps, max|u| = {diag['max_speed']:.2f} m/s, "
-            f"Courant {courant:.2f}, dp = {diag.get('dp', float('nan')):.1f} Pa, "
-            f"{elapsed / n:.3g} s/step"
+    return advance_chunk
+
+
+def courant(params: GasParams, diag: dict) -> float:
+    """Advective Courant number max|u| Δt / h from :func:`_diagnostics.inlet_outlet`."""
+    return diag["max_speed"] * float(params.dt) / params.config.spacing
+
+
+def check_stable(params: GasParams, state: GasState) -> dict:
+    """Diagnostics of ``state``; raises ``FloatingPointError`` if the flow is NaN or
+    its Courant number exceeds twice the scheme's limit."""
+    diag = _diagnostics.inlet_outlet(params, state)
+    c = courant(params, diag)
+    if not math.isfinite(c) or c > 2 * CFL_MAX:
+        raise FloatingPointError(
+            f"gas flow unstable: Courant {c:.3g} at t = {float(state.t):.4g} s; "
+            f"use a smaller dt (now {float(params.dt):.4g} s)"
         )
-        if not math.isfinite(courant) or courant > 2 * CFL_MAX:
-            raise FloatingPointError(
-                f"gas flow unstable: Courant {courant:.3g} at t = {float(state.t):.4g} s; "
-                f"use a smaller dt (now {dt:.4g} s)"
-            )
-        if on_chunk is not None:
-            on_chunk(
-                state,
-                diag,
-                {"chunks_done": k + 1, "timed_steps": timed_steps, "timed_s": timed_s},
-            )
-    return state, (timed_s / timed_steps if timed_steps else float("nan"))
+    return diag

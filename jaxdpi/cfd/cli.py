@@ -6,8 +6,8 @@ Example::
 
 writes ``gas_run/gas_0000.h5`` … (velocity, pressure, ν_t, ε), ``gas.xdmf``
 (open it in ParaView), ``midplane_speed.png`` and ``summary.json``, and after
-every snapshot ``checkpoint.pkl`` (the whole solver state,
-:mod:`jaxdpi.io.checkpoint`). A run that was
+every snapshot ``checkpoint.json`` + ``checkpoint.<digest>.eqx`` (the whole solver state,
+:mod:`jaxdpi.io.checkpoint`; nothing in it is executed when read). A run that was
 interrupted continues from its last checkpoint with the same command plus
 ``--resume``; the result is the same, bit for bit, as an uninterrupted run.
 Without ``--resume`` a folder that already holds a run is refused, so nothing
@@ -60,11 +60,13 @@ def add_parser(subparsers):
         action="store_true",
         help="continue the run in --out from its checkpoint (same settings required)",
     )
+    p.add_argument("--quiet", action="store_true", help="no progress bar or per-chunk lines")
     p.set_defaults(func=main)
     return p
 
 
-CHECKPOINT = "checkpoint.pkl"
+CHECKPOINT = "checkpoint.json"
+LEGACY_CHECKPOINT = "checkpoint.pkl"
 # The arguments that define a run; a resumed run must repeat them.
 RUN_SETTINGS = (
     "spacing",
@@ -83,38 +85,45 @@ def _run_settings(args) -> dict:
     return {k: getattr(args, k) for k in RUN_SETTINGS}
 
 
-def _resume_point(args):
-    """``(state, progress, snapshots)`` to continue from, or ``None`` for a fresh run.
+def _checkpoint(args):
+    from jaxdpi.runner import Checkpoint
 
-    Raises ValueError (naming the option) if ``--out`` holds a run and
-    ``--resume`` is not given, or if the saved settings differ.
-    """
-    from jaxdpi.io.checkpoint import load_state
+    return Checkpoint(os.path.join(args.out, CHECKPOINT), kind="gas", settings=_run_settings(args))
 
-    path = os.path.join(args.out, CHECKPOINT)
-    wanted = _run_settings(args)
-    if not os.path.exists(path):
+
+def _check_resume(args, ck) -> bool:
+    """Whether to resume; raises ValueError (naming the option) if ``--out`` holds a run
+    and ``--resume`` is not given, if the saved settings differ, or for a pickle."""
+    from jaxdpi.io.checkpoint import CheckpointError, SettingsDiffer
+
+    if os.path.exists(os.path.join(args.out, LEGACY_CHECKPOINT)):
+        raise ValueError(
+            f"--out={args.out!r} holds {LEGACY_CHECKPOINT}, a pickle checkpoint of jaxdpi 0.1; "
+            "pickles can run code when read, so they are no longer loaded: choose another --out"
+        )
+    if not ck.exists():
         if not args.resume and os.path.isdir(args.out) and os.listdir(args.out):
             raise ValueError(
                 f"--out={args.out!r} is not empty and holds no checkpoint; choose another --out"
             )
         if args.resume:
             print(f"[gas] no {CHECKPOINT} in {args.out}: starting from the beginning")
-        return None
+        return False
     if not args.resume:
         raise ValueError(
             f"--out={args.out!r} already holds a run ({CHECKPOINT}); pass --resume to "
             "continue it, or choose another --out"
         )
-    state, meta = load_state(path)
-    saved, progress = meta["settings"], meta["progress"]
-    differ = [k for k in sorted(set(saved) | set(wanted)) if saved.get(k) != wanted.get(k)]
-    if differ:
+    try:
+        ck.header()
+    except SettingsDiffer as exc:
         text = ", ".join(
-            f"--{k.replace('_', '-')}={wanted.get(k)!r} (run: {saved.get(k)!r})" for k in differ
+            f"--{k.replace('_', '-')}={w!r} (run: {s!r})" for k, (w, s) in exc.differ.items()
         )
-        raise ValueError(f"--resume: settings differ from the run in {args.out}: {text}")
-    return state, progress, [tuple(s) for s in progress["snapshots"]]
+        raise ValueError(f"--resume: settings differ from the run in {args.out}: {text}") from None
+    except CheckpointError as exc:
+        raise ValueError(f"--resume: {exc}") from None
+    return True
 
 
 def main(args) -> int:
@@ -124,6 +133,7 @@ def main(args) -> int:
     import jaxdpi  # noqa: F401  (x64)
     from jaxdpi.cfd import _diagnostics, _run, figures, init_state, screen_haler
     from jaxdpi.io import hdf5_fields, xdmf_fields
+    from jaxdpi.runner import Progress, drive
 
     try:
         params = screen_haler(
@@ -138,36 +148,52 @@ def main(args) -> int:
             raise ValueError(f"--time={args.time!r} must be a positive number")
         if args.snapshots < 1:
             raise ValueError(f"--snapshots={args.snapshots!r} must be >= 1")
-        resume = _resume_point(args)
+        ck = _checkpoint(args)
+        resume = _check_resume(args, ck)
     except ValueError as exc:
         print(f"jaxdpi gas: error: {exc}", file=sys.stderr)
         return 2
+    quiet = getattr(args, "quiet", False)
+    say = (lambda *a: None) if quiet else print
     cfg = params.config
     os.makedirs(args.out, exist_ok=True)
-    print(
+    say(
         f"[gas] grid {cfg.shape} = {cfg.shape[0] * cfg.shape[1] * cfg.shape[2]} cells, "
         f"h = {cfg.spacing * 1e3:.3g} mm, dt = {float(params.dt):.3g} s, model {cfg.model}, "
         f"peak inlet {float(params.inlet_peak):.2f} m/s, ramp {float(params.inlet_rate):.1f} m/s^2"
     )
-    from jaxdpi.io.checkpoint import save_state
-
-    settings = _run_settings(args)
-    if resume is None:
-        state = init_state(params)
-        state = eqx.tree_at(lambda s: s.t, state, jnp.asarray(float(args.start_time)))
-        snapshots, start_chunk, timing = [], 0, (0, 0.0)
-    else:
-        state, progress, snapshots = resume
-        start_chunk = int(progress["chunks_done"])
-        timing = (int(progress["timed_steps"]), float(progress["timed_s"]))
-        print(
-            f"[gas] resuming from {CHECKPOINT}: chunk {start_chunk}/"
-            f"{_run.chunking(params, args.time, args.snapshots)[0]} done, "
+    n_chunks, per_chunk = _run.chunking(params, args.time, args.snapshots)
+    state = init_state(params)
+    state = eqx.tree_at(lambda s: s.t, state, jnp.asarray(float(args.start_time)))
+    if resume:
+        state, start_chunk, stats, progress = ck.load(state)  # template: the initial state
+        snapshots = [tuple(s) for s in progress["snapshots"]]
+        say(
+            f"[gas] resuming from {CHECKPOINT}: chunk {start_chunk}/{n_chunks} done, "
             f"t = {1e3 * float(state.t):.3f} ms"
         )
+    else:
+        snapshots, start_chunk, stats = [], 0, None
+    ck.extra = lambda: {"snapshots": snapshots}
     names = {"velocity": 3, "pressure": 1, "nu_t": 1, "eps": 1}
+    n_total = n_chunks * per_chunk
+    bar = Progress(
+        n_total, "[gas]", enabled=not quiet, initial=start_chunk * per_chunk, unit="steps"
+    )
+    last = {}
 
-    def on_chunk(s, diag, progress):
+    def check(s):
+        last["diag"] = _run.check_stable(params, s)
+
+    def on_chunk(k, s):
+        diag = last["diag"]
+        if not quiet:
+            bar.write(
+                f"[gas] chunk {k + 1}/{n_chunks}: t = {1e3 * float(s.t):.3f} ms, "
+                f"{(k + 1) * per_chunk}/{n_total} steps, max|u| = {diag['max_speed']:.2f} m/s, "
+                f"Courant {_run.courant(params, diag):.2f}, dp = {diag.get('dp', float('nan')):.1f} Pa, "
+                f"{run_stats.last_s / per_chunk:.3g} s/step"
+            )
         name = f"gas_{len(snapshots):04d}.h5"
         fields = _diagnostics.cell_fields(params, s)
         hdf5_fields.write_snapshot(
@@ -187,22 +213,26 @@ def main(args) -> int:
             origin=cfg.origin,
             fields=names,
         )
-        # Last: a checkpoint names only snapshots that are already on disk.
-        save_state(
-            os.path.join(args.out, CHECKPOINT),
-            s,
-            {"settings": settings, "progress": {**progress, "snapshots": snapshots}},
-        )
 
-    state, s_per_step = _run.run(
-        params,
+    from jaxdpi.runner import RunStats
+
+    run_stats = stats if stats is not None else RunStats()
+    state = drive(
+        _run.chunk_fn(params, per_chunk),
         state,
-        args.time,
-        args.snapshots,
-        on_chunk,
+        n_chunks=n_chunks,
         start_chunk=start_chunk,
-        timing=timing,
+        check=check,
+        on_chunk=on_chunk,
+        checkpoint=ck,  # after the snapshot: a checkpoint names only files on disk
+        progress=bar,
+        measure=lambda k, s: k * per_chunk,
+        label="gas",
+        quiet=quiet,
+        stats=run_stats,
     )
+    per_chunk_s, excludes_compile = run_stats.seconds_per_chunk()
+    s_per_step = per_chunk_s / per_chunk
     figures.midplane_speed(params, state, os.path.join(args.out, "midplane_speed.png"))
     diag = _diagnostics.inlet_outlet(params, state)
     summary = {
@@ -213,16 +243,18 @@ def main(args) -> int:
         "steps": int(state.n),
         "model": cfg.model,
         "seconds_per_step": s_per_step,
+        "seconds_per_step_excludes_compile": excludes_compile,
         **diag,
     }
     tmp = os.path.join(args.out, ".summary.json.tmp")
     with open(tmp, "w") as f:
         json.dump(summary, f, indent=2)
     os.replace(tmp, os.path.join(args.out, "summary.json"))
-    print(
+    timing = "compile excluded" if excludes_compile else "one chunk, compile included"
+    say(
         f"[gas] done: dp inlet-outlet = {diag.get('dp', float('nan')):.1f} Pa, "
         f"q_out/q_in = {diag['q_out'] / max(diag['q_in'], 1e-300):.4f}, "
-        f"{s_per_step:.3g} s/step; output in {args.out}"
+        f"{s_per_step:.3g} s/step ({timing}); output in {args.out}"
     )
     return 0
 

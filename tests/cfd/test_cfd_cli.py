@@ -1,6 +1,5 @@
 """``jaxdpi gas``: progress, HDF5 snapshots + XDMF, figure, atomic writes."""
 
-import dataclasses
 import json
 import xml.etree.ElementTree as ET
 
@@ -9,7 +8,7 @@ import pytest
 
 from jaxdpi.cfd import cli as gas_cli
 from jaxdpi.io import hdf5_fields
-from jaxdpi.io.checkpoint import load_state
+from jaxdpi.io.checkpoint import read_header
 
 
 def _run(argv):
@@ -43,8 +42,9 @@ def test_gas_command_writes_snapshots_xdmf_and_figure(tmp_path, capsys):
     log = capsys.readouterr().out
     assert "chunk 1/2" in log and "chunk 2/2" in log
     files = sorted(p.name for p in out.iterdir())
-    assert files == [
-        "checkpoint.pkl",
+    assert files[0].startswith("checkpoint.") and files[0].endswith(".eqx")
+    assert files[1:] == [
+        "checkpoint.json",
         "gas.xdmf",
         "gas_0000.h5",
         "gas_0001.h5",
@@ -89,16 +89,6 @@ RESUME_ARGS = [
 ]
 
 
-def _state_arrays(path):
-    state, _ = load_state(path)
-    out = {}
-    for field in dataclasses.fields(state):
-        value = getattr(state, field.name)
-        for i, v in enumerate(value if isinstance(value, tuple) else (value,)):
-            out[f"{field.name}{i}"] = np.asarray(v)
-    return out
-
-
 def test_interrupted_gas_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch, capsys):
     """Kill a 3-chunk run while it writes its third snapshot, resume it: same state, bit for bit."""
     assert _run([*RESUME_ARGS, "--out", str(tmp_path / "whole")]) == 0
@@ -116,19 +106,19 @@ def test_interrupted_gas_run_resumes_to_the_uninterrupted_result(tmp_path, monke
     with pytest.raises(KeyboardInterrupt):
         _run([*RESUME_ARGS, "--out", str(tmp_path / "cut")])
     monkeypatch.setattr(hdf5_fields, "write_snapshot", real_write)
-    progress = load_state(tmp_path / "cut" / "checkpoint.pkl")[1]["progress"]
+    progress = read_header(tmp_path / "cut" / "checkpoint.json", kind="gas")["progress"]
     assert progress["chunks_done"] == 2 and len(progress["snapshots"]) == 2
     capsys.readouterr()
 
     assert _run([*RESUME_ARGS, "--out", str(tmp_path / "cut"), "--resume"]) == 0
     log = capsys.readouterr().out
-    assert "resuming from checkpoint.pkl: chunk 2/3 done" in log
+    assert "resuming from checkpoint.json: chunk 2/3 done" in log
     assert "chunk 3/3" in log and "chunk 1/3" not in log
-    whole = _state_arrays(tmp_path / "whole" / "checkpoint.pkl")
-    resumed = _state_arrays(tmp_path / "cut" / "checkpoint.pkl")
-    assert whole.keys() == resumed.keys()
-    for name in whole:
-        np.testing.assert_array_equal(resumed[name], whole[name], err_msg=name)
+    # the same bytes in every leaf of the solver state: bit for bit the same run
+    whole = read_header(tmp_path / "whole" / "checkpoint.json")["leaves"]
+    resumed = read_header(tmp_path / "cut" / "checkpoint.json")["leaves"]
+    assert resumed["signature"] == whole["signature"]
+    assert resumed["sha256"] == whole["sha256"]
     a = hdf5_fields.read_snapshot(tmp_path / "whole" / "gas_0002.h5")
     b = hdf5_fields.read_snapshot(tmp_path / "cut" / "gas_0002.h5")
     np.testing.assert_array_equal(a["velocity"], b["velocity"])
@@ -152,3 +142,12 @@ def test_gas_run_refuses_to_overwrite_or_to_resume_with_other_settings(tmp_path,
     assert (
         _run([*args, "--resume"]) == 0
     )  # the same settings: nothing left to do, summary rewritten
+
+
+def test_gas_run_refuses_a_pickle_checkpoint(tmp_path, capsys):
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "checkpoint.pkl").write_bytes(b"\x80\x04K\x01.")
+    args = [*RESUME_ARGS[:-2], "--model", "smagorinsky", "--snapshots", "1", "--out", str(out)]
+    assert _run([*args, "--resume"]) == 2
+    assert "pickle checkpoint" in capsys.readouterr().err
