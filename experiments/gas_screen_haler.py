@@ -22,7 +22,7 @@ import os
 
 import numpy as np
 
-from jaxdpi.cfd import cli as gas_cli
+from jaxdpi.cli import main as jaxdpi_main
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
 
@@ -110,31 +110,25 @@ def main(argv=None):
     )
     args = ap.parse_args(argv)
     out = os.path.join(RESULTS, f"gas_screen_haler_{args.spacing * 1e3:.2g}mm")
-    import argparse as _ap
-
-    parser = _ap.ArgumentParser()
-    gas_cli.add_parser(parser.add_subparsers(dest="command"))
-    gas_args = parser.parse_args(
-        [
-            "gas",
-            "--spacing",
-            str(args.spacing),
-            "--time",
-            str(args.time),
-            "--start-time",
-            "0.2",
-            "--flow-lpm",
-            "70",
-            "--model",
-            args.model,
-            "--snapshots",
-            str(args.snapshots),
-            "--out",
-            out,
-            *(["--resume"] if args.resume else []),
-        ]
-    )
-    rc = 0 if args.analyse_only else gas_args.func(gas_args)
+    gas_argv = [
+        "gas",
+        "--spacing",
+        str(args.spacing),
+        "--time",
+        str(args.time),
+        "--start-time",
+        "0.2",
+        "--flow-lpm",
+        "70",
+        "--model",
+        args.model,
+        "--snapshots",
+        str(args.snapshots),
+        "--out",
+        out,
+        *(["--resume"] if args.resume else []),
+    ]
+    rc = 0 if args.analyse_only else jaxdpi_main(gas_argv)
     if rc != 0:
         return rc
     with open(os.path.join(out, "summary.json")) as f:

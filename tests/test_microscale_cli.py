@@ -68,7 +68,9 @@ def test_run_writes_results_and_resumes(tmp_path, capsys):
         ("[sweep]\nspeeds = [0.5, 0.0]\n", "speed"),
         ("[sweep]\nfactors = [3]\n", "coarsening factor"),
         ("[impact]\ncutoff = -5e-6\n", "cutoff"),
-        ('[sweep]\ntests = ["floor"]\n', "sweep.tests"),
+        ('[sweep]\ntests = ["floor"]\n', "[sweep] tests"),
+        ("[sweep]\nsped = [1.0]\n", "did you mean 'speeds'?"),
+        ('[params]\nhamaker = "strong"\n', "expected a number [J]"),
     ],
 )
 def test_bad_config_is_named_and_writes_nothing(tmp_path, capsys, extra, word):

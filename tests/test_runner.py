@@ -110,3 +110,21 @@ def test_progress_on_a_terminal_draws_a_tqdm_bar():
     with Progress(10, "run", stream=quiet, enabled=False) as bar:
         bar.update(3)
     assert quiet.getvalue() == ""
+
+
+def test_core_packages_import_no_io_runner_or_cli():
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "jaxdpi"
+    banned = ("jaxdpi.io", "jaxdpi.runner", "jaxdpi.progress", "jaxdpi.cli")
+    files = [*(root / "dem").glob("*.py"), *(root / "cfd").glob("_*.py"), root / "metrics.py"]
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            bad = [n for n in names if n.startswith(banned)]
+            assert not bad, f"{path.relative_to(root)} imports {bad}"

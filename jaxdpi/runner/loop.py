@@ -58,9 +58,8 @@ class Interrupted(KeyboardInterrupt):
             if checkpointed is None
             else f"last checkpoint after chunk {checkpointed}/{n_chunks}"
         )
-        super().__init__(
-            f"{label or 'run'}: interrupted after {chunks_done}/{n_chunks} chunks, {saved}"
-        )
+        self.detail = f"interrupted after {chunks_done}/{n_chunks} chunks, {saved}"
+        super().__init__(f"{label or 'run'}: {self.detail}")
 
 
 @dataclasses.dataclass
@@ -172,13 +171,13 @@ def drive(
                 stats.chunks_run += 1
                 if check is not None:
                     check(state)
-                done = k + 1
                 if on_chunk is not None:
                     on_chunk(k, state)
                 if checkpoint is not None:
                     with _interrupt_deferred():
-                        checkpoint(done, state, stats)
-                        saved = done
+                        checkpoint(k + 1, state, stats)
+                        saved = k + 1
+                done = k + 1
                 bar.update(measure(done, state))
         except KeyboardInterrupt as exc:
             if isinstance(exc, Interrupted):

@@ -4,7 +4,8 @@ A 70 um lactose carrier carries API of 5 um placed uniformly at random on its su
 (touching it, non-overlapping); the agglomerate flies at the wall with the given normal
 speed; after the impact we count the API that left the carrier. It is the smallest
 end-to-end use of the DEM engine (the microscale workflow of ``jaxdpi microscale`` does
-this properly: formed agglomerates, many seeds, DF/FPF).
+this properly: formed agglomerates, many seeds, DF/FPF). The command is
+:mod:`jaxdpi.cli.demo`.
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ def run_demo(n_api=40, speed=1.0, hamaker=1e-19, seed=0, dt=2e-9, progress=True,
 
     if not speed > 0:
         raise ValueError(f"speed (normal impact speed) must be > 0 m/s, got {speed}")
+    if int(n_api) != n_api or n_api < 1:
+        raise ValueError(f"n_api must be an integer >= 1, got {n_api}")
     rng = np.random.default_rng(seed)
     rc, ra = mat.PAPER_CARRIER_DIAMETER / 2, mat.PAPER_API_DIAMETER / 2
     api = surface_api_positions(n_api, rc, ra, rng)
@@ -89,27 +92,3 @@ def run_demo(n_api=40, speed=1.0, hamaker=1e-19, seed=0, dt=2e-9, progress=True,
     echo(f"  carrier rebound speed {vz[0]:.3f} m/s (restitution {vz[0] / speed:.2f})")
     echo(f"  {detached} of {n_api} API detached from the carrier (fraction {detached / n_api:.2f})")
     return result
-
-
-def add_parser(subparsers):
-    p = subparsers.add_parser(
-        "demo", help="one agglomerate hitting a wall (a short DEM demonstration)"
-    )
-    p.add_argument(
-        "--n-api", type=int, default=40, help="API particles on the carrier (default 40)"
-    )
-    p.add_argument(
-        "--speed", type=float, default=1.0, help="normal impact speed, m/s (default 1.0)"
-    )
-    p.add_argument(
-        "--hamaker", type=float, default=1e-19, help="Hamaker constant, J (default 1e-19)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="random seed of the API placement")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-
-    def run(args):
-        run_demo(args.n_api, args.speed, args.hamaker, args.seed, progress=not args.no_progress)
-        return 0
-
-    p.set_defaults(func=run)
-    return p

@@ -5,7 +5,9 @@ A sweep is (test types) x (coarsening factors) x (seeds) x (normal speeds). Each
 batched DEM call (different factors have different particle counts, so they cannot
 share a batch). Finished points are skipped when a sweep is resumed.
 
-Configuration (TOML; every key optional, defaults = :data:`DEFAULT`)::
+Configuration (TOML; every key optional, defaults = :data:`DEFAULT`; the schema with
+units and ranges, checked before anything is written, is
+:func:`jaxdpi.cli.microscale.schema`, printed by ``jaxdpi microscale --print-config``)::
 
     [agglomerate]   carrier_diameter, api_diameter (m), n_api, density_carrier,
                     density_api (kg/m^3), method = "representative" | "parcel"
@@ -22,8 +24,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import time
-import tomllib
-from pathlib import Path
 
 import numpy as np
 
@@ -74,27 +74,6 @@ def merge(base: dict, override: dict) -> dict:
             raise ValueError(f"configuration: [{section}] must be a table")
         out.setdefault(section, {}).update(values)
     return out
-
-
-def load_config(path=None, quick=False) -> dict:
-    """The defaults (or the quick ones) updated with a TOML file, if given."""
-    base = QUICK if quick else DEFAULT
-    if path is None:
-        return copy.deepcopy(base)
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            user = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ValueError(f"config file {str(path)!r} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
-    unknown = set(user) - set(DEFAULT)
-    if unknown:
-        raise ValueError(
-            f"configuration: unknown section(s) {sorted(unknown)}; known: {sorted(DEFAULT)}"
-        )
-    return merge(base, user)
 
 
 def to_toml(cfg: dict) -> str:

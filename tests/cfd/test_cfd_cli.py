@@ -4,20 +4,14 @@ import json
 import xml.etree.ElementTree as ET
 
 import numpy as np
-import pytest
 
-from jaxdpi.cfd import cli as gas_cli
+from jaxdpi.cli import main
 from jaxdpi.io import hdf5_fields
 from jaxdpi.io.checkpoint import read_header
 
 
 def _run(argv):
-    import argparse
-
-    parser = argparse.ArgumentParser()
-    gas_cli.add_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["gas", *argv])
-    return args.func(args)
+    return main(["gas", *argv])
 
 
 def test_gas_command_writes_snapshots_xdmf_and_figure(tmp_path, capsys):
@@ -72,7 +66,7 @@ def test_gas_command_reports_bad_input(tmp_path, capsys):
     assert "spacing" in capsys.readouterr().err
     rc = _run(["--flow-lpm", "-5", "--out", str(tmp_path / "y")])
     assert rc == 2
-    assert "peak_flow_lpm" in capsys.readouterr().err
+    assert "flow_lpm" in capsys.readouterr().err
 
 
 RESUME_ARGS = [
@@ -103,8 +97,12 @@ def test_interrupted_gas_run_resumes_to_the_uninterrupted_result(tmp_path, monke
         return real_write(*a, **k)
 
     monkeypatch.setattr(hdf5_fields, "write_snapshot", dies_on_third_snapshot)
-    with pytest.raises(KeyboardInterrupt):
-        _run([*RESUME_ARGS, "--out", str(tmp_path / "cut")])
+    assert _run([*RESUME_ARGS, "--out", str(tmp_path / "cut")]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == (
+        "jaxdpi gas: interrupted after 2/3 chunks, last checkpoint after chunk 2/3; "
+        "run the same command with --resume to continue"
+    )
     monkeypatch.setattr(hdf5_fields, "write_snapshot", real_write)
     progress = read_header(tmp_path / "cut" / "checkpoint.json", kind="gas")["progress"]
     assert progress["chunks_done"] == 2 and len(progress["snapshots"]) == 2

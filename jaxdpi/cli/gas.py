@@ -22,38 +22,70 @@ import os
 import sys
 
 
+def schema():
+    """The ``[gas]`` configuration schema (``--config FILE.toml``; flags override it)."""
+    from jaxdpi.cli.config import Key
+
+    return {
+        "gas": {
+            "spacing": Key(0.5e-3, float, "m", "cell size (paper: 0.2e-3)", gt=0),
+            "flow_lpm": Key(None, float | None, "L/min", "peak flow reached at t_ramp (70)", gt=0),
+            "ramp_rate": Key(
+                None,
+                float | None,
+                "m/s^2",
+                "inlet ramp rate (paper: 150, 75); plateau 70 L/min",
+                gt=0,
+            ),
+            "t_ramp": Key(0.2, float, "s", "ramp duration", gt=0),
+            "time": Key(2e-3, float, "s", "physical time to simulate", gt=0),
+            "start_time": Key(0.0, float, "s", "clock at the start (0.2: on the plateau)", ge=0),
+            "dt": Key(None, float | None, "s", "time step (default 0.9 x the safe step)", gt=0),
+            "model": Key(
+                "dynamic", str, "", "sub-grid model", choices=("dynamic", "smagorinsky", "none")
+            ),
+            "snapshots": Key(4, int, "", "HDF5 snapshots (one per chunk)", ge=1),
+        }
+    }
+
+
 def add_parser(subparsers):
     p = subparsers.add_parser(
         "gas",
         help="run the gas-phase LES through the screen-haler",
         description="Gas-phase LES of the inhalation through the screen-haler "
-        "(PHYSICS.md section 6): inlet ramp, HDF5/XDMF snapshots, mid-plane figure.",
+        "(inlet ramp, HDF5/XDMF snapshots, mid-plane figure). Settings come from the "
+        "defaults, then --config FILE.toml ([gas] table), then the flags.",
+        epilog="`jaxdpi gas --print-config` prints every setting with its unit and range; "
+        "examples/gas.toml is a short run.",
     )
-    p.add_argument("--spacing", type=float, default=0.5e-3, help="cell size [m] (paper: 0.2e-3)")
+    keep = argparse.SUPPRESS  # an absent flag leaves the config's value
+    p.add_argument("--config", metavar="FILE.toml", help="TOML configuration ([gas] table)")
+    p.add_argument("--print-config", action="store_true", help="print the settings and exit")
+    p.add_argument(
+        "--spacing", type=float, default=keep, help="cell size [m] (0.5e-3; paper 0.2e-3)"
+    )
     flow = p.add_mutually_exclusive_group()
     flow.add_argument(
-        "--flow-lpm",
-        type=float,
-        default=None,
-        help="peak flow [L/min] reached at --t-ramp (default 70)",
+        "--flow-lpm", type=float, default=keep, help="peak flow [L/min] reached at --t-ramp (70)"
     )
     flow.add_argument(
         "--ramp-rate",
         type=float,
-        default=None,
+        default=keep,
         help="inlet ramp rate [m/s^2] (paper: 150, 75); plateau at 70 L/min",
     )
-    p.add_argument("--t-ramp", type=float, default=0.2, help="ramp duration [s]")
-    p.add_argument("--time", type=float, default=2e-3, help="physical time to simulate [s]")
+    p.add_argument("--t-ramp", type=float, default=keep, help="ramp duration [s] (0.2)")
+    p.add_argument("--time", type=float, default=keep, help="physical time to simulate [s] (2e-3)")
     p.add_argument(
         "--start-time",
         type=float,
-        default=0.0,
-        help="clock at the start [s] (e.g. 0.2 starts on the plateau)",
+        default=keep,
+        help="clock at the start [s] (0; 0.2 starts on the plateau)",
     )
-    p.add_argument("--dt", type=float, default=None, help="time step [s] (default 0.9 x safe)")
-    p.add_argument("--model", choices=["dynamic", "smagorinsky", "none"], default="dynamic")
-    p.add_argument("--snapshots", type=int, default=4, help="number of HDF5 snapshots")
+    p.add_argument("--dt", type=float, default=keep, help="time step [s] (default 0.9 x safe)")
+    p.add_argument("--model", choices=["dynamic", "smagorinsky", "none"], default=keep)
+    p.add_argument("--snapshots", type=int, default=keep, help="number of HDF5 snapshots (4)")
     p.add_argument("--out", default="gas_out", help="output directory")
     p.add_argument(
         "--resume",
@@ -61,8 +93,19 @@ def add_parser(subparsers):
         help="continue the run in --out from its checkpoint (same settings required)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar or per-chunk lines")
-    p.set_defaults(func=main)
     return p
+
+
+def resolve_settings(args) -> dict:
+    """The run settings: defaults, then ``--config``, then the flags given (all checked)."""
+    from jaxdpi.cli import config
+
+    sch = schema()
+    cfg = config.load(args.config, sch)
+    given = {k: getattr(args, k) for k in RUN_SETTINGS if hasattr(args, k)}
+    config.check({"gas": given}, sch, source="command line")
+    cfg["gas"].update(given)
+    return {k: cfg["gas"].get(k) for k in RUN_SETTINGS}
 
 
 CHECKPOINT = "checkpoint.json"
@@ -132,9 +175,18 @@ def main(args) -> int:
 
     import jaxdpi  # noqa: F401  (x64)
     from jaxdpi.cfd import _diagnostics, _run, figures, init_state, screen_haler
+    from jaxdpi.cli import config
     from jaxdpi.io import hdf5_fields, xdmf_fields
     from jaxdpi.runner import Progress, drive
 
+    settings = resolve_settings(args)  # ConfigError names the key; nothing written yet
+    if args.print_config:
+        sys.stdout.write(
+            config.to_toml({"gas": settings}, schema(), title="jaxdpi gas settings (TOML)")
+        )
+        return 0
+    for k, v in settings.items():
+        setattr(args, k, v)
     try:
         params = screen_haler(
             args.spacing,
@@ -257,10 +309,3 @@ def main(args) -> int:
         f"{s_per_step:.3g} s/step ({timing}); output in {args.out}"
     )
     return 0
-
-
-if __name__ == "__main__":
-    parser = argparse.ArgumentParser(prog="jaxdpi")
-    add_parser(parser.add_subparsers(dest="command"))
-    a = parser.parse_args()
-    sys.exit(a.func(a))

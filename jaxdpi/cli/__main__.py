@@ -1,0 +1,7 @@
+"""``python -m jaxdpi.cli`` (same as ``jaxdpi``)."""
+
+import sys
+
+from jaxdpi.cli.main import main
+
+sys.exit(main())
