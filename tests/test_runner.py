@@ -128,3 +128,19 @@ def test_core_packages_import_no_io_runner_or_cli():
                 names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
             bad = [n for n in names if n.startswith(banned)]
             assert not bad, f"{path.relative_to(root)} imports {bad}"
+
+
+def test_real_ctrl_c_while_a_checkpoint_is_written_lets_it_finish():
+    import os
+    import signal
+
+    saved = []
+
+    def save(done, s, stats):
+        if done == 2:
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C in the middle of the write
+        saved.append(done)  # the write goes on to its end
+
+    with pytest.raises(Interrupted) as exc:
+        drive(_add_one, _state(), n_chunks=5, checkpoint=save, quiet=True)
+    assert saved == [1, 2] and exc.value.checkpointed == 2
