@@ -17,7 +17,7 @@ m_API / (m_API + m_carrier) (paper: 0.045). :class:`DoseSpec` turns it into
 
 Dose mass basis. The paper's "3.5 mg" with 1.3e4 carriers (Table 4) is the carrier
 mass: 3.5 mg of 70 um carriers at 1520 kg/m^3 is 12,821 carriers, while 3.5 mg of
-formulation (carriers + 4.5 % API) would be 12,244 (1.2e4). ``mass_basis`` chooses.
+formulation (carriers + 4.5 % API) would be 12,246 (1.2e4). ``mass_basis`` chooses.
 
 Paper tables. Every entry of Tables 4 and 5 follows from 1.3e4 carriers and 130 (5 um)
 or 2000 (2 um) API per carrier -- the mass-derived 12,821 and 129 / 2021 rounded to two

@@ -310,9 +310,12 @@ def _overlaps(x, r, near_x, near_r, tol=0.0):
 
 
 def cone_capacity(cone: Cone, envelope_radius: float) -> int:
-    """Upper bound on the carriers of envelope radius (m) a cone holds (random close
-    packing of the envelope spheres, 0.64)."""
-    return int(RANDOM_CLOSE_PACKING * cone.volume / (4.0 / 3.0 * math.pi * envelope_radius**3))
+    """Rough upper bound on the carriers of envelope radius r (m) whose centres fit in a
+    cone: random close packing (0.64) of the envelope spheres in the cone enlarged by r
+    (radius R + r, height H + r)."""
+    r = envelope_radius
+    volume = math.pi * (cone.base_radius + r) ** 2 * (cone.height + r) / 3.0
+    return int(RANDOM_CLOSE_PACKING * volume / (4.0 / 3.0 * math.pi * r**3))
 
 
 # ------------------------------------------------------------------ the pile
@@ -576,7 +579,9 @@ def settle_pile(
         ke = kinetic_energy(state.particles)
         history.append((t, ke))
         if progress:
-            print(f"pile settle: wall {time.perf_counter() - t0:.1f} s, step {int(state.step)}, t = {t * 1e3:.4f} ms, KE = {ke:.3e} J ({ke / e_ref:.2e} E_ref)")
+            print(
+                f"pile settle: wall {time.perf_counter() - t0:.1f} s, step {int(state.step)}, t = {t * 1e3:.4f} ms, KE = {ke:.3e} J ({ke / e_ref:.2e} E_ref)"
+            )
         recent = [e for (s, e) in history[1:] if s >= t - settle_window - 0.5 * sim.dt]
         if t >= settle_window - 0.5 * sim.dt and max(recent) <= ke_tolerance * e_ref:
             settled = True
