@@ -230,3 +230,17 @@ def test_formed_pile_of_eight_settles_in_the_tube():
     p = pl.build_pile(dose, params=params, n_templates=2, max_settle_time=20e-3)
     assert p.stats["settled"]
     assert dataclasses.asdict(p.dose) == dataclasses.asdict(dose)
+
+
+def test_fig7_writes_a_picture(tmp_path):
+    from jaxdpi.plot_pile import fig7
+
+    full = DoseSpec(n_carriers=6, api_per_carrier=N_API)
+    piles = {
+        "full": _inserted(full),
+        "parcel N = 8": _inserted(
+            DoseSpec(n_carriers=16, api_per_carrier=N_API, method="parcel", factor=8)
+        ),
+    }
+    out = fig7(piles, tmp_path / "fig7.png")
+    assert out.exists() and out.stat().st_size > 5000

@@ -425,6 +425,7 @@ def build_pile(
     max_settle_time: float = 20e-3,
     ke_tolerance: float = 1e-4,
     settle: bool = True,
+    return_unsettled: bool = False,
     progress: bool = False,
 ) -> Pile:
     """Form, insert and settle the agglomerates of a dose in the pile cone.
@@ -446,6 +447,8 @@ def build_pile(
         check_time, settle_window, max_settle_time, ke_tolerance: settle criterion
             (module docstring); s, s, s, fraction of E_ref.
         settle: False stops after insertion (stats then hold no settling).
+        return_unsettled: return an unsettled pile at ``max_settle_time`` (stats
+            'settled' False) instead of raising.
 
     Returns:
         Pile.
@@ -533,6 +536,7 @@ def build_pile(
             settle_window=settle_window,
             max_settle_time=max_settle_time,
             ke_tolerance=ke_tolerance,
+            return_unsettled=return_unsettled,
             progress=progress,
         )
         stats.update(settle_stats)
@@ -552,12 +556,16 @@ def settle_pile(
     settle_window=0.5e-3,
     max_settle_time=20e-3,
     ke_tolerance=1e-4,
+    return_unsettled=False,
     progress=False,
 ):
     """Pure-DEM settling under gravity with cohesion until the KE criterion holds.
 
+    ``return_unsettled``: at ``max_settle_time`` return the state reached (stats
+    'settled' False, velocities kept) instead of raising RuntimeError.
+
     Returns:
-        (quenched Particles, stats dict: see :class:`Pile`).
+        (Particles, quenched once settled; stats dict: see :class:`Pile`).
     """
     t0 = time.perf_counter()
     params = DEMParams.create() if params is None else params
@@ -586,16 +594,17 @@ def settle_pile(
         if t >= settle_window - 0.5 * sim.dt and max(recent) <= ke_tolerance * e_ref:
             settled = True
             break
-    if not settled:
+    if not settled and not return_unsettled:
         raise RuntimeError(
             f"pile did not settle by max_settle_time = {max_settle_time} s: KE = "
             f"{history[-1][1]:.3g} J, criterion {ke_tolerance * e_ref:.3g} J "
             f"(ke_tolerance x E_ref); raise max_settle_time or soften the parameters"
         )
     p = state.particles
-    p = eqx.tree_at(lambda q: (q.v, q.omega), p, (jnp.zeros_like(p.v), jnp.zeros_like(p.omega)))
+    if settled:
+        p = eqx.tree_at(lambda q: (q.v, q.omega), p, (jnp.zeros_like(p.v), jnp.zeros_like(p.omega)))
     stats = {
-        "settled": True,
+        "settled": settled,
         "settle_time": history[-1][0],
         "settle_steps": int(state.step),
         "dt": sim.dt,
