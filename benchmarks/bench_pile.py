@@ -33,6 +33,7 @@ def main():
     ap.add_argument("--templates", type=int, default=4)
     ap.add_argument("--max-time", type=float, default=10e-3)
     ap.add_argument("--floor-only", action="store_true")
+    ap.add_argument("--fitted-cone", type=float, default=None, help="fill fraction")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     method = a.method or ("full" if a.factor == 1 else "representative")
@@ -41,7 +42,13 @@ def main():
     if a.young < float(params.young[1]):
         params = soften(params, a.young)
     walls = (pl.tube_walls()[0],) if a.floor_only else pl.tube_walls()
-    p = pl.build_pile(dose, walls=walls, n_templates=a.templates, settle=False)
+    cone = None
+    if a.fitted_cone:
+        spec = pl.template_spec(dose)
+        env = spec.carrier_radius + 2 * spec.sim_api_radius
+        cone = pl.fitted_cone(dose.carrier_entities, env, a.fitted_cone)
+        print(f"fitted cone: base radius {cone.base_radius * 1e3:.3f} mm", flush=True)
+    p = pl.build_pile(dose, cone=cone, walls=walls, n_templates=a.templates, settle=False)
     n = p.particles.x.shape[0]
     print(
         f"{method} N={a.factor}: {n} particles; form {p.stats['wall_form']:.1f} s "
@@ -59,7 +66,9 @@ def main():
         f"settled={st['settled']} at t={st['settle_time'] * 1e3:.3f} ms, {st['settle_steps']} "
         f"steps of {st['dt']:.3g} s, KE {st['ke_stop']:.3g} J = "
         f"{st['ke_stop'] / st['ke_reference']:.2e} E_ref; settle wall {wall:.1f} s "
-        f"({n * st['settle_steps'] / wall:.3g} particle-steps/s incl. compile)",
+        f"({n * st['settle_steps'] / wall:.3g} particle-steps/s incl. compile; "
+        f"{st['wall_per_step'] * 1e3:.3g} ms/step = {n / st['wall_per_step']:.3g} "
+        "particle-steps/s without)",
         flush=True,
     )
     if a.out:

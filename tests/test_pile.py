@@ -244,3 +244,11 @@ def test_fig7_writes_a_picture(tmp_path):
     }
     out = fig7(piles, tmp_path / "fig7.png")
     assert out.exists() and out.stat().st_size > 5000
+
+
+def test_fitted_cone_and_the_section6_cone_capacity():
+    # PHYSICS.md section 6 cone: ~1.8e3 agglomerates of 80 um at most -- not the paper's 1.3e4
+    assert 1000 < pl.cone_capacity(pl.Cone(), 40e-6) < 2500
+    cone = pl.fitted_cone(50, 40e-6, fill=0.3)
+    assert cone.height / cone.base_radius == pytest.approx(1.25)
+    assert pl.cone_capacity(cone, 40e-6) >= 50 and cone.base_radius < 0.8e-3

@@ -116,6 +116,22 @@ class Cone:
         return (x[:, 2] >= c[2] + margin) & (rho <= self.radius_at(x[:, 2]) - margin)
 
 
+def fitted_cone(n_carriers, envelope_radius, fill=0.3, aspect=1.25, base_centre=(39e-3, 0.0, 0.0)):
+    """A cone of the paper's shape (height / base radius = ``aspect``; PHYSICS.md: 1 mm /
+    0.8 mm) just big enough for ``n_carriers`` envelope spheres of radius r (m) at
+    envelope packing fraction ``fill``.
+
+    The section-6 cone holds at most ~1.8e3 agglomerates of 80 um (:func:`cone_capacity`),
+    so a small dose dropped into it lies as a sparse single layer of isolated agglomerates
+    on the floor, not as a heap; this cone makes a small dose a heap of the same shape.
+    """
+    if not 0 < fill < RANDOM_CLOSE_PACKING:
+        raise ValueError(f"fill must be in (0, {RANDOM_CLOSE_PACKING}), got {fill}")
+    volume = n_carriers * 4.0 / 3.0 * math.pi * envelope_radius**3 / fill
+    radius = (3.0 * volume / (math.pi * aspect)) ** (1.0 / 3.0)
+    return Cone(tuple(base_centre), radius, aspect * radius)
+
+
 def tube_walls(diameter=TUBE_DIAMETER, length=TUBE_LENGTH, floor_z=0.0):
     """Floor plane z = floor_z and the horizontal round tube along +x (from x = 0).
 
@@ -332,6 +348,7 @@ class Pile(NamedTuple):
         dose: the DoseSpec.
         stats: dict -- 'settle_time' (s, simulated), 'settle_steps', 'dt' (s),
             'ke_stop' (J), 'ke_reference' (J), 'ke_history' ((checks, 2): time s, KE J),
+            'wall_per_step' (host s per DEM step, compilation excluded),
             'settled' (bool), 'n_templates', 'wall_form', 'wall_insert', 'wall_settle' (s
             of host time).
     """
@@ -580,12 +597,14 @@ def settle_pile(
     max_checks = int(math.ceil(max_settle_time / (chunk * sim.dt)))
     state = sim.init_state()
     history = [(0.0, 0.0)]
+    walls_at = [time.perf_counter()]
     settled = False
     for _ in range(max_checks):
         state = sim.run(state, chunk, chunk_steps=chunk)
         t = float(state.time)
         ke = kinetic_energy(state.particles)
         history.append((t, ke))
+        walls_at.append(time.perf_counter())
         if progress:
             print(
                 f"pile settle: wall {time.perf_counter() - t0:.1f} s, step {int(state.step)}, t = {t * 1e3:.4f} ms, KE = {ke:.3e} J ({ke / e_ref:.2e} E_ref)"
@@ -612,5 +631,9 @@ def settle_pile(
         "ke_reference": e_ref,
         "ke_history": np.asarray(history),
         "wall_settle": time.perf_counter() - t0,
+        # host seconds per DEM step after the first check (which includes compilation)
+        "wall_per_step": (walls_at[-1] - walls_at[1]) / max(1, (len(walls_at) - 2) * chunk)
+        if len(walls_at) > 2
+        else float("nan"),
     }
     return p, stats
