@@ -10,13 +10,18 @@ import numpy as np
 import scipy.ndimage
 
 from jaxdpi.cfd import _geometry as geo
+from jaxdpi.cfd import _stability
 from jaxdpi.cfd._config import GasConfig
 from jaxdpi.cfd._step import GasParams
 
 AIR_RHO = 1.2  # kg/m³, air at 20 °C
 AIR_NU = 1.5e-5  # m²/s
-CFL_MAX = 0.5  # advective Courant number of the limited forward-Euler scheme
-DIFFUSION_MAX = 1.0 / 6.0  # ν Δt / h² stability bound of explicit 3-D diffusion
+CFL_MAX = 0.5  # Courant number on the peak *inlet* speed behind the screen-haler's default Δt
+DIFFUSION_MAX = 1.0 / 6.0  # ν Δt / h² bound of explicit 3-D diffusion (forward Euler)
+# Jets in the screen-haler reach 1.8–1.9 × the inlet speed (0.2 and 0.5 mm runs,
+# GAS_NOTES.md: max|u| 54–57 m/s at 30 m/s inlet, Courant ≤ 0.88 with Δt =
+# 0.45 h/U); the advisor is given twice the inlet speed as the flow's peak.
+JET_SPEED_FACTOR = 2.0
 MIN_CELLS_ACROSS = 8
 LPM = 1e-3 / 60.0  # m³/s per L/min
 # Penalisation time of partly solid faces, τ_w = min(a h²/ν, b h/U) (see
@@ -32,12 +37,32 @@ WALL_VISCOUS_NUMBER = 0.03
 WALL_COURANT_NUMBER = 0.9 * CFL_MAX
 
 
-def safe_time_step(spacing, peak_speed, nu):
-    """Largest Δt [s] meeting the CFL (u Δt/h ≤ 0.5) and diffusion (ν Δt/h² ≤ 1/6) limits."""
-    limits = [DIFFUSION_MAX * spacing**2 / nu]
-    if peak_speed > 0:
-        limits.append(CFL_MAX * spacing / peak_speed)
-    return float(min(limits))
+def safe_time_step(
+    spacing, peak_speed, nu, nu_t_max=0.0, *, advection="van_leer", time_scheme="euler"
+):
+    """Largest stable Δt [s] of the configured scheme (combined condition).
+
+    Advection and diffusion limit Δt *together*, not separately: forward Euler
+    with the van Leer (upwind-limited) fluxes needs Σ_d |u_d| Δt/h + 6 ν Δt/h²
+    ≤ 1, central advection with Euler needs ν Δt/h² ≤ 1/6 and |u|² Δt ≤ 2ν,
+    and Adams–Bashforth 2 is bounded by a von Neumann scan (about half the
+    Euler step; see :mod:`jaxdpi.cfd._stability` for the derivations).
+
+    Args:
+      spacing: h [m].
+      peak_speed: the largest velocity the flow reaches [m/s]: a number (flow
+        along a grid axis) or its 3 component magnitudes (|u_x|, |u_y|,
+        |u_z|); for a speed U in an unknown direction pass (U, U, U)/√3.
+      nu: kinematic viscosity [m²/s]; nu_t_max: largest sub-grid viscosity
+        [m²/s] (the step is safe for every ν_eff between ν and ν + ν_t,max).
+      advection: ``"van_leer"`` or ``"central"``; time_scheme: ``"euler"`` or
+        ``"ab2"`` (as :class:`GasConfig`).
+    Returns:
+      Δt [s]; ``inf`` for a fluid at rest without viscosity.
+    """
+    return float(
+        _stability.stable_time_step(spacing, peak_speed, nu, nu_t_max, advection, time_scheme)
+    )
 
 
 def wall_time(spacing, nu, reference_speed=0.0):
@@ -69,23 +94,31 @@ def wall_time(spacing, nu, reference_speed=0.0):
     return float(tau)
 
 
-def check_time_step(dt, spacing, peak_speed, nu, nu_t_max=0.0):
-    """Refuse a Δt above the CFL or diffusion limit, quoting the safe value."""
-    cfl = peak_speed * dt / spacing
-    if cfl > CFL_MAX:
-        raise ValueError(
-            f"dt={dt:.4g} s violates the CFL limit for spacing={spacing:.4g} m and peak inlet "
-            f"speed {peak_speed:.4g} m/s (Courant {cfl:.3g} > {CFL_MAX}); use "
-            f"dt <= {CFL_MAX * spacing / peak_speed:.4g} s"
-        )
+def check_time_step(
+    dt, spacing, peak_speed, nu, nu_t_max=0.0, *, advection="van_leer", time_scheme="euler"
+):
+    """Refuse a Δt above :func:`safe_time_step` of the configured scheme, quoting it.
+
+    Arguments as :func:`safe_time_step`. The message names the dominant part:
+    "CFL limit" where the advective Courant sum is the larger part of the
+    combined condition, "diffusion limit" where ν Δt/h² is.
+    """
+    safe = safe_time_step(
+        spacing, peak_speed, nu, nu_t_max, advection=advection, time_scheme=time_scheme
+    )
+    if dt <= safe * (1 + 1e-12):
+        return
+    speeds = np.abs(np.asarray(peak_speed, dtype=float))
+    courant = float(speeds.sum()) * dt / spacing
     nu_eff = nu + nu_t_max
     diff = nu_eff * dt / spacing**2
-    if diff > DIFFUSION_MAX:
-        raise ValueError(
-            f"dt={dt:.4g} s violates the diffusion limit for spacing={spacing:.4g} m and "
-            f"viscosity {nu_eff:.4g} m²/s (ν dt/h² = {diff:.3g} > 1/6); use "
-            f"dt <= {DIFFUSION_MAX * spacing**2 / nu_eff:.4g} s"
-        )
+    kind = "CFL" if courant >= 6 * diff else "diffusion"
+    raise ValueError(
+        f"dt={dt:.4g} s violates the {kind} limit of {advection} advection with {time_scheme} "
+        f"time stepping for spacing={spacing:.4g} m, peak speed {peak_speed} m/s and "
+        f"viscosity {nu_eff:.4g} m²/s (Courant sum {courant:.3g}, ν dt/h² = {diff:.3g}, "
+        f"dt / safe = {dt / safe:.3g} > 1); use dt <= {safe:.4g} s"
+    )
 
 
 def check_positive(name, value):
@@ -174,7 +207,10 @@ def screen_haler(
         ``t_ramp`` [s] unless ``ramp_rate`` is given. Default 70.
       ramp_rate: inlet acceleration [m/s²] (paper: 150, 75); the plateau is
         then ``peak_flow_lpm`` (default 70 L/min).
-      dt: time step [s]; ``None`` picks 0.9 × :func:`safe_time_step`.
+      dt: time step [s]; ``None`` picks 0.9 × :func:`safe_time_step` for a
+        peak speed of :data:`JET_SPEED_FACTOR` × the inlet speed (Courant
+        ≈ 0.45 on the inlet speed, as before the combined condition; 0.7 %
+        shorter at 0.2 mm, 0.3 % at 0.5 mm).
       model: ``"dynamic"``, ``"smagorinsky"`` or ``"none"``.
       geometry: a :class:`ScreenHaler` (default: the paper's).
       rho, nu: gas density [kg/m³] and kinematic viscosity [m²/s] (air).
@@ -221,10 +257,15 @@ def screen_haler(
     q_peak = (peak_flow_lpm if peak_flow_lpm is not None else 70.0) * LPM
     peak = q_peak / open_area
     rate = ramp_rate if ramp_rate is not None else peak / t_ramp
+    jet = JET_SPEED_FACTOR * peak
     if dt is None:
-        dt = 0.9 * safe_time_step(spacing, peak, nu)
+        dt = 0.9 * safe_time_step(
+            spacing, jet, nu, advection=config.advection, time_scheme=config.time_scheme
+        )
     check_positive("dt", dt)
-    check_time_step(dt, spacing, peak, nu)
+    check_time_step(
+        dt, spacing, jet, nu, advection=config.advection, time_scheme=config.time_scheme
+    )
     return _params(
         config,
         chi,
@@ -268,7 +309,7 @@ def periodic_pipe(
     config = GasConfig(shape=shape, spacing=h, origin=origin, bc=bc, model=model)
     sdf = geo.pipe_sdf(0.5 * diameter, 0.0, 0.0)
     chi, chi_c = geo.indicators(config, sdf)
-    check_time_step(dt, h, 0.0, nu)
+    check_time_step(dt, h, 0.0, nu, advection=config.advection, time_scheme=config.time_scheme)
     return _params(
         config,
         chi,
@@ -340,7 +381,14 @@ def straight_pipe(
     if dt is None:
         dt = min(0.4 * h / (2 * mean_speed), 0.15 * h * h / nu)
     check_positive("dt", dt)
-    check_time_step(dt, h, peak, nu)
+    check_time_step(
+        dt,
+        h,
+        max(peak, 2 * mean_speed),
+        nu,
+        advection=config.advection,
+        time_scheme=config.time_scheme,
+    )
     if t_ramp is None:
         t_ramp = 10 * dt
     check_positive("t_ramp", t_ramp)
