@@ -14,6 +14,7 @@ from jaxdpi.cfd._config import GasConfig
 from jaxdpi.cfd._geometry import ScreenHaler, StraightPipe
 from jaxdpi.cfd._setup import (
     check_time_step,
+    diagonal_pipe,
     periodic_box,
     periodic_pipe,
     safe_time_step,
@@ -42,6 +43,7 @@ __all__ = [
     "advance",
     "advance_jit",
     "check_time_step",
+    "diagonal_pipe",
     "init_state",
     "inlet_speed",
     "no_forcing",

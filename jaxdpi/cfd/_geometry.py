@@ -139,3 +139,25 @@ class ScreenHaler:
         # Keep the top face exactly on the inlet plane and the outlet at x_min.
         origin = (lo[0], -0.5 * shape[1] * spacing, self.riser_top - shape[2] * spacing)
         return shape, origin
+
+
+# --- round pipe along the lattice diagonal (periodic cube) ---------------
+
+
+def diagonal_pipe_sdf(radius, box_length, centre):
+    """Signed distance [m] of a round pipe along (1, 1, 1)/√3 through ``centre``
+    in a periodic cube of edge ``box_length``: distance to the nearest periodic
+    image of the axis, minus the radius (validation of flow oblique to the grid)."""
+    e = np.ones(3) / np.sqrt(3.0)
+    c = np.asarray(centre, dtype=float)
+
+    def sdf(x, y, z):
+        w = np.stack([x - c[0], y - c[1], z - c[2]], axis=-1)
+        best = np.full(w.shape[:-1], np.inf)
+        for k in np.ndindex(3, 3, 3):
+            v = w - (np.array(k) - 1) * box_length
+            perp = v - (v @ e)[..., None] * e
+            best = np.minimum(best, np.linalg.norm(perp, axis=-1))
+        return best - radius
+
+    return sdf

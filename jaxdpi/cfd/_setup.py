@@ -325,6 +325,62 @@ def periodic_pipe(
     )
 
 
+def diagonal_pipe(
+    diameter,
+    cells_across,
+    *,
+    nu,
+    peak_speed,
+    rho=1.0,
+    dt=None,
+    advection="van_leer",
+    time_scheme="euler",
+    wall_cells=1.5,
+):
+    """A round pipe along the lattice diagonal (1, 1, 1)/√3 in a periodic cube.
+
+    No box walls: the pipe's periodic images are separated by at least
+    ``2 wall_cells`` cells of penalised solid (the axis images are N h √(2/3)
+    apart in an N³ cube, so N = ⌈(cells_across + 2 wall_cells)/√(2/3)⌉). The
+    wall cuts the grid at every orientation, and the developed flow crosses
+    every grid line at the same angle (|u_d| = |u|/√3), so the advection term,
+    which vanishes identically in the aligned pipe, is exercised.
+
+    Args:
+      diameter: D [m]; cells_across: D/h (≥ 8); nu, rho: as elsewhere;
+      peak_speed: the centreline speed [m/s] the Δt is advised on;
+      dt: step [s] (``None``: 0.9 × :func:`safe_time_step` for that speed
+        along the diagonal); advection, time_scheme: as :class:`GasConfig`.
+    """
+    check_positive("diameter", diameter)
+    h = diameter / cells_across
+    check_resolution(h, diameter)
+    n = int(np.ceil((cells_across + 2 * wall_cells) / np.sqrt(2.0 / 3.0)))
+    config = GasConfig(
+        shape=(n, n, n), spacing=h, model="none", advection=advection, time_scheme=time_scheme
+    )
+    sdf = geo.diagonal_pipe_sdf(0.5 * diameter, n * h, (0.5 * n * h,) * 3)
+    chi, chi_c = geo.indicators(config, sdf)
+    speed = np.full(3, peak_speed / np.sqrt(3.0))
+    kw = {"advection": advection, "time_scheme": time_scheme}
+    if dt is None:
+        dt = 0.9 * safe_time_step(h, speed, nu, **kw)
+    check_positive("dt", dt)
+    check_time_step(dt, h, speed, nu, **kw)
+    return _params(
+        config,
+        chi,
+        chi_c,
+        np.zeros((1, 1, 1)),
+        rho=rho,
+        nu=nu,
+        dt=dt,
+        rate=0.0,
+        peak=0.0,
+        cs=0.17,
+    )
+
+
 def straight_pipe(
     cells_across,
     *,

@@ -1,0 +1,43 @@
+"""Poiseuille flow in a round pipe along the lattice diagonal (flow oblique to the grid).
+
+The aligned pipe tests (test_cfd_poiseuille*.py) have u·∇u ≡ 0 discretely and
+a wall that cuts every cross-section alike; here the pipe runs along
+(1, 1, 1)/√3 in a periodic cube, so the advection scheme and every wall
+orientation enter. Tables: experiments/gas_diagonal_pipe.py and
+GAS_VALIDATION_NOTES.md (issue 13).
+"""
+
+import os
+import sys
+
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "experiments"))
+
+from gas_diagonal_pipe import run_case  # noqa: E402
+
+
+def test_diagonal_pipe_8_cells_re_10_steady_and_flux_within_10_percent():
+    """Coarsest grid, van Leer + Euler at the advised step (0.9 ×).
+
+    Measured: flux −6.5 %, flux-radius offset −0.07 h, centreline −7.1 %
+    (14³ box, 351 steps).
+    """
+    row = run_case(8, 10.0, "van_leer", "euler", 0.9, log=lambda m: None)
+    assert row["converged"]
+    assert abs(row["flux_err"]) < 0.10, row
+    assert abs(row["r_flux_offset_h"]) < 0.2, row
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("advection", "time_scheme"), [("central", "ab2")])
+def test_diagonal_pipe_16_cells_re_100_flux_and_dt_independence(advection, time_scheme):
+    """Issue 13's target at 16 cells across, Re = 100: flux error ≤ 2 %, steady
+    state independent of Δt (half step changes the flux by < 0.2 %).
+
+    Van Leer + Euler fails it (flux −13.9 %, −28.5 % at 8 cells; GAS_VALIDATION_NOTES)."""
+    row = run_case(16, 100.0, advection, time_scheme, 0.9, log=lambda m: None)
+    half = run_case(16, 100.0, advection, time_scheme, 0.45, log=lambda m: None)
+    assert row["converged"] and half["converged"]
+    assert abs(half["flux_err"] - row["flux_err"]) < 2e-3, (row, half)
+    assert abs(row["flux_err"]) < 0.02, row
