@@ -8,6 +8,8 @@ advection-limited one (uniform flow along the lattice diagonal, where
 Σ_d |u_d| = √3 |u| is largest), for both advection and both time schemes.
 """
 
+import itertools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -55,18 +57,21 @@ def test_closed_forms_match_the_von_neumann_scan():
     assert np.isclose(cfd.safe_time_step(H, a[0], 0.01, 0.5), 1 / (a[0] + 6 * 0.51), rtol=1e-4)
 
 
-def _perturbation_growth(advection, time_scheme, factor):
-    """E'(N)/E'(1) of a random perturbation on a uniform flow, per case (vmap)."""
+def _perturbation_growth(advection, time_scheme, factors):
+    """E'(N)/E'(1) of a random perturbation on a uniform flow, per (factor, case).
+
+    All runs share one configuration, so they go through one compiled vmap.
+    """
     shape = (8, 8, 8)
     key = jax.random.PRNGKey(0)
-    params, states, safe = [], [], []
-    for k, (a, nu) in enumerate(CASES.values()):
+    params, states, safe, means = [], [], {}, []
+    for f, (k, (name, (a, nu))) in itertools.product(factors, enumerate(CASES.items())):
         dt_safe = cfd.safe_time_step(H, a, nu, advection=advection, time_scheme=time_scheme)
         p = cfd.periodic_box(
             shape,
             H,
             nu=nu,
-            dt=factor * dt_safe,
+            dt=f * dt_safe,
             model="none",
             advection=advection,
             time_scheme=time_scheme,
@@ -75,9 +80,9 @@ def _perturbation_growth(advection, time_scheme, factor):
         u = tuple(a[d] * (1 + 1e-4 * noise[d]) for d in range(3))
         params.append(p)
         states.append(cfd.init_state(p, u))
-        safe.append(dt_safe)
+        means.append(jnp.asarray(a))
+        safe[name] = dt_safe
     stack = lambda xs: jax.tree.map(lambda *v: jnp.stack(v), *xs)  # noqa: E731
-    means = jnp.stack([jnp.asarray(a) for a, _ in CASES.values()])
 
     def energy(u, mean):
         return sum(((c - m) ** 2).sum() for c, m in zip(u, mean, strict=True))
@@ -89,20 +94,20 @@ def _perturbation_growth(advection, time_scheme, factor):
         return energy(s.u, mean) / e1
 
     run_all = eqx.filter_jit(eqx.filter_vmap(run))
-    ratio = np.asarray(run_all(stack(params), stack(states), means))
-    return dict(zip(CASES, ratio, strict=True)), dict(zip(CASES, safe, strict=True))
+    ratio = np.asarray(run_all(stack(params), stack(states), jnp.stack(means)))
+    keys = list(itertools.product(factors, CASES))
+    return dict(zip(keys, ratio, strict=True)), safe
 
 
 @pytest.mark.parametrize(("advection", "time_scheme"), SCHEMES)
 def test_095_of_advised_step_does_not_grow_and_12_is_refused_or_diverges(advection, time_scheme):
-    ratio_ok, safe = _perturbation_growth(advection, time_scheme, 0.95)
-    ratio_bad, _ = _perturbation_growth(advection, time_scheme, 1.2)
+    ratio, safe = _perturbation_growth(advection, time_scheme, (0.95, 1.2))
     for name, (a, nu) in CASES.items():
-        assert ratio_ok[name] <= 1.0 + 1e-6, (name, ratio_ok[name])
+        assert ratio[0.95, name] <= 1.0 + 1e-6, (name, ratio[0.95, name])
         kw = {"advection": advection, "time_scheme": time_scheme}
         cfd.check_time_step(0.95 * safe[name], H, a, nu, **kw)
         with pytest.raises(ValueError, match="use dt <= "):
             cfd.check_time_step(1.2 * safe[name], H, a, nu, **kw)
         g = _stability.growth(1.2 * safe[name], H, a, nu, advection, time_scheme)
         if g > 1.02:  # visible within N_STEPS: the forced run must blow up
-            assert not ratio_bad[name] < 1e3, (name, g, ratio_bad[name])
+            assert not ratio[1.2, name] < 1e3, (name, g, ratio[1.2, name])
