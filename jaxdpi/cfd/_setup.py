@@ -198,6 +198,7 @@ def screen_haler(
     nu=AIR_NU,
     cs=0.17,
     variable_eps=False,
+    until=None,
 ):
     """Parameters for the screen-haler (PHYSICS.md §6).
 
@@ -215,6 +216,11 @@ def screen_haler(
       geometry: a :class:`ScreenHaler` (default: the paper's).
       rho, nu: gas density [kg/m³] and kinematic viscosity [m²/s] (air).
       cs: Smagorinsky constant; variable_eps: ε-weighted pressure solve.
+      until: time [s] the run ends at, or ``None``. A run that stops during the
+        ramp never sees the plateau speed: the time step is then set, and
+        checked, for the largest inlet speed it reaches, min(rate · until,
+        plateau) (a coupled run to 0.07 s at the paper's ramp reaches 35 % of
+        the plateau, so its step is ≈ 2.9× longer).
     Returns:
       :class:`GasParams`; the inlet speed is the plateau flow divided by the
       open area of the discrete inlet disk, so the inlet flux is exact.
@@ -257,7 +263,10 @@ def screen_haler(
     q_peak = (peak_flow_lpm if peak_flow_lpm is not None else 70.0) * LPM
     peak = q_peak / open_area
     rate = ramp_rate if ramp_rate is not None else peak / t_ramp
-    jet = JET_SPEED_FACTOR * peak
+    if until is not None:
+        check_positive("until", until)
+    reached = peak if until is None else min(peak, rate * until)
+    jet = JET_SPEED_FACTOR * reached
     if dt is None:
         dt = 0.9 * safe_time_step(
             spacing, jet, nu, advection=config.advection, time_scheme=config.time_scheme

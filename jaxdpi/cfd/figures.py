@@ -8,10 +8,12 @@ import tempfile
 import numpy as np
 
 
-def midplane_speed(params, state, path, title=None):
+def midplane_speed(params, state, path, title=None, points=None):
     """Velocity magnitude on the y = 0 mid-plane (x–z), style of the paper's Fig. 5.
 
-    Solid cells (χ > ½) are masked. Written atomically to ``path`` (PNG).
+    Solid cells (χ > ½) are masked. ``points``: optional (M, 3) particle positions [m]
+    drawn as green dots (projected onto x–z; the paper's carriers). Written atomically
+    to ``path`` (PNG).
     """
     import matplotlib
 
@@ -31,6 +33,9 @@ def midplane_speed(params, state, path, title=None):
     fig, ax = plt.subplots(figsize=(9, 3.6))
     im = ax.imshow(speed.T, origin="lower", extent=extent, cmap="jet", aspect="equal")
     fig.colorbar(im, ax=ax, label="|u| [m/s]", shrink=0.8)
+    if points is not None and len(points):
+        pts = 1e3 * np.asarray(points)
+        ax.scatter(pts[:, 0], pts[:, 2], s=2, c="lime", edgecolors="none")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("z [mm]")
     ax.set_title(title or f"mid-plane velocity magnitude, t = {1e3 * float(state.t):.2f} ms")

@@ -71,11 +71,12 @@ class CouplingConfig:
       drag_law: a key of :data:`jaxdpi.coupling.drag.DRAG_LAWS` (paper: ``"wen_yu"``).
       drag: apply the drag force (and its reaction).
       pressure_force: apply −V_p ∇p (and its reaction through ε ∇p in the gas).
-      drag_mode: ``"substep"`` (default: drag re-evaluated every DEM step against the
-        frozen gas fields; stable for particles that relax faster than Δt_CFD, such as
-        2 µm API with τ ≈ 2e-5 s) or ``"held"`` (drag held over the block, as
-        CFDEMcoupling does; unstable once Δt_CFD exceeds about twice a particle's
-        drag relaxation time).
+      drag_mode: ``"held"`` (default: drag held over the block, as CFDEMcoupling does;
+        unstable once Δt_CFD exceeds about twice a particle's drag relaxation time) or
+        ``"substep"`` (drag re-evaluated every DEM step against the frozen gas fields;
+        stable for particles that relax faster than Δt_CFD, such as free 2 µm API with
+        τ ≈ 2e-5 s, at the price of an interpolation per DEM step: measured 1.6-3× the
+        DEM step cost of a 28-particle pile).
       two_way: give the gas the reaction of the drag (``False``: one-way coupling, the
         gas only sees ε; for validation against single-particle analytic solutions).
     """
@@ -84,7 +85,7 @@ class CouplingConfig:
     drag_law: str = "wen_yu"
     drag: bool = True
     pressure_force: bool = True
-    drag_mode: str = "substep"
+    drag_mode: str = "held"
     two_way: bool = True
 
     def __post_init__(self):

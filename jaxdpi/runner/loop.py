@@ -122,6 +122,7 @@ def drive(
     label: str = "",
     quiet: bool = False,
     stats: RunStats | None = None,
+    until: Callable[[Any], bool] | None = None,
 ):
     """Advance ``state`` from chunk ``start_chunk`` to ``n_chunks``; returns the state.
 
@@ -137,6 +138,10 @@ def drive(
             (default: chunks done).
         label: names the run in the bar and in messages. quiet: no bar.
         stats: a :class:`RunStats` to fill in (pass the resumed one to carry timings).
+        until: optional ``until(state) -> bool``: the run ends early (after the chunk's
+            outputs and checkpoint) when it returns True, e.g. once the particles have
+            left the device; it is also asked before the first chunk (a resumed run
+            that had already finished does nothing).
 
     Raises:
         Interrupted: on Ctrl-C (the last checkpoint is intact).
@@ -158,6 +163,8 @@ def drive(
     with progress as bar:
         try:
             for k in range(start_chunk, n_chunks):
+                if until is not None and until(state):
+                    break
                 t0 = time.perf_counter()
                 state = advance_chunk(state)
                 jax.block_until_ready(state)

@@ -91,7 +91,7 @@ def build_setup(
     *,
     eps_min=0.3,
     drag_law="wen_yu",
-    drag_mode="substep",
+    drag_mode="held",
     pressure_force=True,
 ) -> CoupledSetup:
     """The coupled set-up with K = ceil(Δt_CFD / ``dem_dt_max``) DEM steps per gas step."""
@@ -333,4 +333,6 @@ def df_inside(state: InhalerState) -> float:
     api = (h["species"] == mat.API) & ~np.isfinite(h["exit_time"])
     w = h["primaries"]
     total = w[api].sum()
-    return float(w[api & np.isfinite(h["detach_time"])].sum() / total) if total > 0 else float("nan")
+    return (
+        float(w[api & np.isfinite(h["detach_time"])].sum() / total) if total > 0 else float("nan")
+    )

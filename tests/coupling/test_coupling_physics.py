@@ -217,7 +217,8 @@ def test_relaxation_into_uniform_stream():
     )
     r, d = 2.5e-6, 5e-6
     p = _single(r, centre=(3e-3, 4e-3, 4e-3))
-    setup, dem = _setup(gp, p, substeps=20, two_way=False)
+    # Drag re-evaluated every DEM step: the trajectory, not just the end state, is tested.
+    setup, dem = _setup(gp, p, substeps=20, two_way=False, drag_mode="substep")
     st = cs.init_state(setup, dem, gas=cfd.init_state(gp, u=u))
     st, hist = _run_history(setup, st, 40)
     eps = _eps_at(setup, st)

@@ -1,0 +1,596 @@
+"""``jaxdpi inhaler``: the coupled CFD–DEM screen-haler run (the paper's main simulation).
+
+A dose pile is formed and settled on the tube floor (pure DEM), then the inhalation
+starts from rest and gas and particles are advanced together (:mod:`jaxdpi.coupling`)
+until ``end_time`` or until ``stop_fraction`` of the carriers have left. What crosses the
+outlet plane is recorded with its cluster (:mod:`jaxdpi.scenarios.inhaler`).
+
+Outputs in ``--out`` (every file written atomically):
+
+* ``inhaler.h5`` — exit records, time series, particle frames, the resolved config
+  (schema in :mod:`jaxdpi.io.inhaler_results`), rewritten at every output;
+* ``inhaler_particles.xdmf`` (particles) and ``gas.xdmf`` + ``gas_NNNN.h5`` (gas
+  snapshots) for ParaView;
+* ``pile.npz`` (the settled pile), ``fig7_pile.png``, ``fig5_midplane.png`` (gas speed with
+  carriers), ``exits.png`` (exit profiles, cluster sizes, cumulative DF, DF/FPF over time),
+  ``summary.json``;
+* ``checkpoint.json`` + ``checkpoint.<digest>.eqx`` after every output; ``--resume``
+  continues bit for bit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+CHECKPOINT = "checkpoint.json"
+
+
+def schema():
+    """The inhaler configuration schema (``--config FILE.toml``; flags override it)."""
+    from jaxdpi.cli.config import Key
+
+    return {
+        "dose": {
+            "n_carriers": Key(10, int | None, "", "carriers in the dose (or give dose_mg)", ge=1),
+            "dose_mg": Key(None, float | None, "mg", "dose mass (paper: 3.5)", gt=0),
+            "carrier_diameter": Key(70e-6, float, "m", "carrier diameter", gt=0),
+            "api_diameter": Key(5e-6, float, "m", "API diameter (paper: 5e-6, 2e-6)", gt=0),
+            "density_carrier": Key(1520.0, float, "kg/m^3", "carrier density", gt=0),
+            "density_api": Key(1520.0, float, "kg/m^3", "API density (912 in one group)", gt=0),
+            "mass_fraction": Key(0.045, float, "", "API mass fraction", gt=0, lt=1),
+            "api_per_carrier": Key(
+                130, int | None, "", "API per carrier (paper: 130; 0.045 by mass gives 129)", ge=1
+            ),
+            "method": Key(
+                "representative",
+                str,
+                "",
+                "full (N = 1), representative or parcel",
+                choices=("full", "representative", "parcel"),
+            ),
+            "factor": Key(10, int, "", "coarsening factor N (divides the API per carrier)", ge=1),
+        },
+        "params": {
+            "hamaker": Key(1e-19, float, "J", "Hamaker constant, all pairs", gt=0),
+            "s_min": Key(1e-9, float, "m", "minimum separation of the vdW law", gt=0),
+            "young_sim": Key(
+                1e7, float, "Pa", "simulated Young's modulus (real 1e9; Gu correction)", gt=0
+            ),
+            "wall_cohesion": Key(False, bool, "", "particle-wall van der Waals"),
+        },
+        "gas": {
+            "spacing": Key(0.5e-3, float, "m", "cell size (paper: 0.2e-3)", gt=0),
+            "flow_lpm": Key(70.0, float, "L/min", "plateau flow", gt=0),
+            "ramp_rate": Key(
+                None, float | None, "m/s^2", "inlet ramp rate (default: plateau at t_ramp)", gt=0
+            ),
+            "t_ramp": Key(0.2, float, "s", "ramp duration (without ramp_rate)", gt=0),
+            "model": Key(
+                "dynamic", str, "", "sub-grid model", choices=("dynamic", "smagorinsky", "none")
+            ),
+        },
+        "coupling": {
+            "drag_law": Key(
+                "wen_yu",
+                str,
+                "",
+                "drag law",
+                choices=("wen_yu", "di_felice", "beetstra", "koch_hill"),
+            ),
+            "drag_mode": Key(
+                "substep",
+                str,
+                "",
+                "drag re-evaluated every DEM step or held",
+                choices=("substep", "held"),
+            ),
+            "pressure_force": Key(True, bool, "", "pressure-gradient force on particles"),
+            "eps_min": Key(0.3, float, "", "lower clip of the gas volume fraction", gt=0, lt=1),
+            "dem_dt": Key(None, float | None, "s", "DEM step (default: advisor)", gt=0),
+        },
+        "run": {
+            "end_time": Key(0.07, float, "s", "inhalation time simulated (paper: 0.07)", gt=0),
+            "stop_fraction": Key(
+                0.95, float, "", "stop once this fraction of carriers left", gt=0, le=1
+            ),
+            "output_interval": Key(2e-3, float, "s", "time between outputs and checkpoints", gt=0),
+            "gas_every": Key(5, int, "", "gas snapshot every this many outputs", ge=1),
+            "seed": Key(0, int, "", "seed of the pile", ge=0),
+            "settle_time": Key(1e-3, float, "s", "pile settling time before the quench", gt=0),
+            "cutoff": Key(5e-6, float, "m", "FPF volume-equivalent diameter cut-off", gt=0),
+        },
+    }
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser(
+        "inhaler",
+        help="coupled CFD-DEM run of the screen-haler: pile, inhalation, DF/FPF at the outlet",
+        description="Coupled CFD-DEM screen-haler run: a dose pile settled on the floor, "
+        "the inhalation from rest, and DF/FPF of what leaves. Settings: defaults, then "
+        "--config FILE.toml, then the flags.",
+        epilog="`jaxdpi inhaler --print-config` prints every setting with unit and range; "
+        "examples/inhaler.toml is the default case, examples/inhaler_paper_*.toml the "
+        "paper's Table 4 cases (too big for a CPU; see README).",
+    )
+    keep = argparse.SUPPRESS
+    p.add_argument("--config", metavar="FILE.toml", help="TOML configuration")
+    p.add_argument("--print-config", action="store_true", help="print the settings and exit")
+    p.add_argument("--n-carriers", type=int, default=keep, help="carriers in the dose (10)")
+    p.add_argument("--method", choices=["full", "representative", "parcel"], default=keep)
+    p.add_argument("--factor", type=int, default=keep, help="coarsening factor N (10)")
+    p.add_argument("--hamaker", type=float, default=keep, help="Hamaker constant [J] (1e-19)")
+    p.add_argument("--end-time", type=float, default=keep, help="simulated time [s] (0.07)")
+    p.add_argument("--spacing", type=float, default=keep, help="gas cell size [m] (0.5e-3)")
+    p.add_argument("--seed", type=int, default=keep, help="pile seed (0)")
+    p.add_argument("--out", default="inhaler_out", help="output directory")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or per-output lines")
+    return p
+
+
+FLAG_KEYS = {
+    "n_carriers": "dose",
+    "method": "dose",
+    "factor": "dose",
+    "hamaker": "params",
+    "end_time": "run",
+    "spacing": "gas",
+    "seed": "run",
+}
+
+
+def resolve_settings(args) -> dict:
+    """Defaults, then ``--config``, then the flags given (all checked; nothing written)."""
+    from jaxdpi.cli import config
+
+    sch = schema()
+    cfg = config.load(args.config, sch)
+    given = {}
+    for key, section in FLAG_KEYS.items():
+        if hasattr(args, key):
+            given.setdefault(section, {})[key] = getattr(args, key)
+    config.check(given, sch, source="command line")
+    for section, values in given.items():
+        cfg[section].update(values)
+    # Keys whose default is None (TOML has no null) are absent: make them explicit.
+    for section, keys in sch.items():
+        for k in keys:
+            cfg[section].setdefault(k, None)
+    return cfg
+
+
+# --- building the run (pure set-up, no files) ---------------------------------
+
+
+def _dose(cfg):
+    from jaxdpi.scenarios.dose import DoseSpec
+
+    d = cfg["dose"]
+    return DoseSpec(
+        dose_mg=d["dose_mg"],
+        n_carriers=None if d["dose_mg"] is not None else d["n_carriers"],
+        carrier_diameter=d["carrier_diameter"],
+        api_diameter=d["api_diameter"],
+        density_carrier=d["density_carrier"],
+        density_api=d["density_api"],
+        mass_fraction=d["mass_fraction"],
+        api_per_carrier=d["api_per_carrier"],
+        method=d["method"],
+        factor=1 if d["method"] == "full" else d["factor"],
+    )
+
+
+def _dem_params(cfg):
+    from jaxdpi.dem import DEMParams
+    from jaxdpi.dem.softening import soften
+
+    p = cfg["params"]
+    params = DEMParams.create(hamaker=p["hamaker"], hamaker_wall=p["hamaker"], s_min=p["s_min"])
+    real = float(params.young[1])
+    if p["young_sim"] > real:
+        raise ValueError(f"young_sim must be <= the real modulus {real:g} Pa, got {p['young_sim']}")
+    return params if p["young_sim"] == real else soften(params, p["young_sim"])
+
+
+def _gas(cfg):
+    from jaxdpi import cfd
+
+    g = cfg["gas"]
+    return cfd.screen_haler(
+        g["spacing"],
+        peak_flow_lpm=g["flow_lpm"],
+        ramp_rate=g["ramp_rate"],
+        t_ramp=g["t_ramp"],
+        model=g["model"],
+        variable_eps=True,
+        until=cfg["run"]["end_time"],
+        dt=cfg["coupling"]["cfd_dt"],
+    )
+
+
+def _settings_json(cfg) -> dict:
+    return json.loads(json.dumps(cfg))
+
+
+def _build_pile(cfg, dose, walls, dem_params, say):
+    import numpy as np
+
+    from jaxdpi.scenarios.pile import build_pile
+
+    t0 = time.perf_counter()
+    pile = build_pile(
+        dose,
+        walls=walls,
+        params=dem_params,
+        seed=cfg["run"]["seed"],
+        max_settle_time=cfg["run"]["settle_time"],
+        settle_window=min(0.5e-3, 0.5 * cfg["run"]["settle_time"]),
+        return_unsettled=True,
+    )
+    p = pile.particles
+    say(
+        f"[inhaler] pile: {int((np.asarray(p.species) == 0).sum())} carriers, "
+        f"{int((np.asarray(p.species) == 1).sum())} API entities, settled "
+        f"{pile.stats.get('settle_time', float('nan')) * 1e3:.2f} ms "
+        f"({'criterion met' if pile.stats.get('settled') else 'quenched at settle_time'}), "
+        f"{time.perf_counter() - t0:.0f} s"
+    )
+    return pile
+
+
+def _save_pile(path, pile):
+    import numpy as np
+
+    p = pile.particles
+    tmp = path + ".tmp.npz"
+    np.savez(
+        tmp,
+        x=np.asarray(p.x),
+        radius=np.asarray(p.radius),
+        mass=np.asarray(p.mass),
+        weight=np.asarray(p.weight),
+        species=np.asarray(p.species),
+        primaries=np.asarray(pile.primaries),
+        agglomerate=np.asarray(pile.agglomerate),
+    )
+    os.replace(tmp, path)
+
+
+def _load_pile(path):
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxdpi.dem import Particles
+
+    d = np.load(path, allow_pickle=False)
+    n = d["x"].shape[0]
+    particles = Particles(
+        x=jnp.asarray(d["x"]),
+        v=jnp.zeros((n, 3)),
+        omega=jnp.zeros((n, 3)),
+        radius=jnp.asarray(d["radius"]),
+        mass=jnp.asarray(d["mass"]),
+        weight=jnp.asarray(d["weight"]),
+        species=jnp.asarray(d["species"]),
+        active=jnp.ones(n, bool),
+        pid=jnp.arange(n, dtype=jnp.int32),
+    )
+    return particles, d["primaries"], d["agglomerate"]
+
+
+def main(args) -> int:  # noqa: C901 - one linear script of a run
+    import equinox as eqx
+    import jax
+    import numpy as np
+
+    import jaxdpi
+    from jaxdpi import cfd
+    from jaxdpi.cfd import _diagnostics, _run, figures
+    from jaxdpi.cli import config
+    from jaxdpi.dem import DEMConfig, Simulation, advise
+    from jaxdpi.geometry import ScreenHalerGeometry
+    from jaxdpi.io import hdf5_fields, inhaler_results, xdmf_fields, xdmf_particles
+    from jaxdpi.io.checkpoint import CheckpointError, SettingsDiffer
+    from jaxdpi.runner import Checkpoint, Progress, drive
+    from jaxdpi.runner.dem import list_sizes, with_list_sizes
+    from jaxdpi.scenarios import inhaler as inh
+
+    cfg = resolve_settings(args)
+    if args.print_config:
+        sys.stdout.write(config.to_toml(cfg, schema(), title="jaxdpi inhaler settings (TOML)"))
+        return 0
+    quiet = args.quiet
+    say = (lambda *a: None) if quiet else print
+    # Everything that can be refused is checked before anything is written.
+    dose = _dose(cfg)
+    dem_params = _dem_params(cfg)
+    gas = _gas(cfg)
+    geom = ScreenHalerGeometry()
+    walls = geom.dem_walls(cohesive=cfg["params"]["wall_cohesion"])
+    settings = _settings_json(cfg)
+    ck = Checkpoint(
+        os.path.join(args.out, CHECKPOINT),
+        kind="inhaler",
+        settings=settings,
+        skeleton=lambda s: list_sizes(s.coupled.dem),
+    )
+    pile_path = os.path.join(args.out, "pile.npz")
+    resume = False
+    if ck.exists():
+        if not args.resume:
+            raise ValueError(
+                f"--out={args.out!r} already holds a run ({CHECKPOINT}); pass --resume to "
+                "continue it, or choose another --out"
+            )
+        try:
+            ck.header()
+        except SettingsDiffer as exc:
+            text = ", ".join(f"{k}={w!r} (run: {s!r})" for k, (w, s) in exc.differ.items())
+            raise ValueError(
+                f"--resume: settings differ from the run in {args.out}: {text}"
+            ) from None
+        except CheckpointError as exc:
+            raise ValueError(f"--resume: {exc}") from None
+        resume = True
+    elif os.path.isdir(args.out) and os.listdir(args.out) and not os.path.exists(pile_path):
+        raise ValueError(f"--out={args.out!r} is not empty and holds no run; choose another --out")
+    os.makedirs(args.out, exist_ok=True)
+
+    dem_config = DEMConfig()
+    if os.path.exists(pile_path):
+        particles, primaries, agglomerate = _load_pile(pile_path)
+        say(f"[inhaler] pile read from {pile_path}")
+    else:
+        pile = _build_pile(cfg, dose, walls, dem_params, say)
+        particles, primaries, agglomerate = pile.particles, pile.primaries, pile.agglomerate
+        particles = eqx.tree_at(
+            lambda q: (q.v, q.omega), particles, (0 * particles.v, 0 * particles.omega)
+        )
+        _save_pile(pile_path, pile)
+        from jaxdpi.plot_pile import fig7
+
+        fig7({f"{dose.method}, N = {dose.factor}": pile}, os.path.join(args.out, "fig7_pile.png"))
+    dem_dt = cfg["coupling"]["dem_dt"] or advise(particles, dem_params, 1.0)["recommended_dt"]
+    setup = inh.build_setup(
+        gas,
+        dem_params,
+        dem_config,
+        walls,
+        dem_dt,
+        eps_min=cfg["coupling"]["eps_min"],
+        drag_law=cfg["coupling"]["drag_law"],
+        drag_mode=cfg["coupling"]["drag_mode"],
+        pressure_force=cfg["coupling"]["pressure_force"],
+    )
+    sim = Simulation(
+        particles,
+        dem_params,
+        walls=walls,
+        config=dem_config,
+        dt=float(setup.dt_dem),
+        overlap_tolerance=0.05,
+    )
+    state = inh.init_state(setup, sim.init_state(), primaries)
+    rec = inh.Recorder(outlet_x=geom.outlet_x, exit_x=geom.dem_exit_x, cutoff=cfg["run"]["cutoff"])
+    gas_dt = float(setup.gas.dt)
+    steps_per_chunk = max(1, round(cfg["run"]["output_interval"] / gas_dt))
+    n_chunks = math.ceil(cfg["run"]["end_time"] / (steps_per_chunk * gas_dt) - 1e-9)
+    n = particles.x.shape[0]
+    say(
+        f"[inhaler] {n} particles, gas grid {setup.gas.config.shape}, dt_CFD = {gas_dt:.3g} s, "
+        f"K = {setup.config.substeps} DEM steps of {float(setup.dt_dem):.3g} s, "
+        f"{n_chunks} outputs of {steps_per_chunk} coupling steps"
+    )
+    series, frames_x, frames_t, snapshots = {}, [], [], []
+    start_chunk, stats = 0, None
+    if resume:
+
+        def like(header):
+            return eqx.tree_at(
+                lambda s: s.coupled.dem,
+                state,
+                with_list_sizes(state.coupled.dem, header["skeleton"]),
+            )
+
+        state, start_chunk, stats, progress = ck.load(like)
+        old = inhaler_results.read_results(os.path.join(args.out, "inhaler.h5"))
+        series = {k: list(v[:start_chunk]) for k, v in old["timeseries"].items()}
+        frames_x = list(old["frames"]["x"][:start_chunk])
+        frames_t = list(old["frames"]["time"][:start_chunk])
+        snapshots = [tuple(s) for s in progress.get("snapshots", [])]
+        say(
+            f"[inhaler] resuming: output {start_chunk}/{n_chunks}, t = {1e3 * float(state.coupled.dem.time):.2f} ms"
+        )
+    ck.extra = lambda: {"snapshots": snapshots}
+
+    compiled = eqx.filter_jit(lambda s: inh.advance(setup, rec, s, steps_per_chunk))
+
+    def advance_chunk(s):
+        out = compiled(s)
+        if bool(out.coupled.dem.overflow):
+            raise RuntimeError(
+                "a neighbour list overflowed during the chunk (contacts would be lost); "
+                "rerun with --resume (lists are regrown from the last checkpoint)"
+            )
+        return out
+
+    last = {}
+
+    def check(s):
+        p = s.coupled.dem.particles
+        if not bool(np.all(np.isfinite(np.asarray(p.x)))):
+            raise FloatingPointError("non-finite particle positions: the run is unstable")
+        last["diag"] = _run.check_stable(setup.gas, s.coupled.gas)
+
+    def on_chunk(k, s):
+        summ = inh.exit_summary(s)
+        bal = inh.api_balance(s, walls)
+        if abs(bal["error"]) > 1e-9 * bal["dose"]:
+            raise RuntimeError(f"API conservation broken: {bal}")
+        diag = last["diag"]
+        t = float(s.coupled.dem.time)
+        row = {
+            "time": t,
+            "inlet_speed": float(cfd.inlet_speed(setup.gas, t)),
+            "carriers_inside": 1.0 - summ["carrier_exited_fraction"],
+            "api_exited": summ["api_exited_fraction"],
+            "df_exit": summ["df_exit"],
+            "fpf_exit": summ["fpf_exit"],
+            "df_dose": summ["df_dose"],
+            "fpf_dose": summ["fpf_dose"],
+            "df_inside": inh.df_inside(s),
+            "api_on_walls": bal["on_walls"] / bal["dose"],
+            "dp": float(diag.get("dp", float("nan"))),
+            "courant": float(_run.courant(setup.gas, diag)),
+            "max_gas_speed": float(diag["max_speed"]),
+        }
+        for key, v in row.items():
+            series.setdefault(key, []).append(v)
+        frames_x.append(np.asarray(s.coupled.dem.particles.x))
+        frames_t.append(t)
+        if (k + 1) % cfg["run"]["gas_every"] == 0 or k + 1 == n_chunks:
+            name = f"gas_{len(snapshots):04d}.h5"
+            fields = _diagnostics.cell_fields(setup.gas, s.coupled.gas)
+            hdf5_fields.write_snapshot(
+                os.path.join(args.out, name),
+                {q: fields[q] for q in ("velocity", "pressure", "nu_t", "eps")},
+                time=t,
+                spacing=setup.gas.config.spacing,
+                origin=setup.gas.config.origin,
+                shape=setup.gas.config.shape,
+            )
+            snapshots.append((t, name))
+            xdmf_fields.write_xdmf(
+                os.path.join(args.out, "gas.xdmf"),
+                snapshots,
+                shape=setup.gas.config.shape,
+                spacing=setup.gas.config.spacing,
+                origin=setup.gas.config.origin,
+                fields={"velocity": 3, "pressure": 1, "nu_t": 1, "eps": 1},
+            )
+        _write(s, summ, finished=False)
+        if not quiet:
+            bar.write(
+                f"[inhaler] t = {1e3 * t:.2f} ms: inlet {row['inlet_speed']:.2f} m/s, carriers "
+                f"inside {row['carriers_inside']:.3f}, API exited {row['api_exited']:.3f}, "
+                f"DF/FPF of what left {row['df_exit']:.3f}/{row['fpf_exit']:.3f}, Courant "
+                f"{row['courant']:.2f}, {stats_now.last_s:.1f} s/output"
+            )
+
+    def _write(s, summ, finished):
+        p = s.coupled.dem.particles
+        inhaler_results.write_results(
+            os.path.join(args.out, "inhaler.h5"),
+            attrs={
+                "config_toml": config.to_toml(cfg, schema(), comments=False),
+                "jaxdpi_version": getattr(jaxdpi, "__version__", "unknown"),
+                "jax_version": jax.__version__,
+                "device": str(jax.devices()[0]),
+                "time": float(s.coupled.dem.time),
+                "finished": bool(finished),
+            },
+            particles={
+                "pid": np.asarray(p.pid),
+                "species": np.asarray(p.species),
+                "radius": np.asarray(p.radius),
+                "primaries": np.asarray(s.coupled.primaries),
+                "agglomerate": np.asarray(agglomerate),
+            },
+            exits={
+                "exit_time": np.asarray(s.exit_time),
+                "exit_position": np.asarray(s.exit_pos),
+                "exit_detached": np.asarray(s.exit_detached),
+                "exit_fine": np.asarray(s.exit_fine),
+                "exit_members": np.asarray(s.exit_members),
+                "detach_time": np.asarray(s.detach_time),
+                "detach_x": np.asarray(s.detach_x),
+            },
+            series={k: np.asarray(v) for k, v in series.items()},
+            frames={"x": np.asarray(frames_x).reshape(-1, n, 3), "time": np.asarray(frames_t)},
+            summary=summ,
+        )
+        xdmf_particles.write_xdmf(
+            os.path.join(args.out, "inhaler_particles.xdmf"),
+            os.path.join(args.out, "inhaler.h5"),
+            "/frames",
+            len(frames_t),
+            n,
+            times=frames_t,
+        )
+
+    def finished(s):
+        return inh.exit_summary(s)["carrier_exited_fraction"] >= cfg["run"]["stop_fraction"]
+
+    from jaxdpi.runner import RunStats
+
+    stats_now = stats or RunStats()
+    bar = Progress(
+        cfg["run"]["end_time"] * 1e3,
+        "[inhaler]",
+        enabled=not quiet,
+        unit="ms",
+        initial=1e3 * float(state.coupled.dem.time),
+    )
+    t_wall = time.perf_counter()
+    state = drive(
+        advance_chunk,
+        state,
+        n_chunks=n_chunks,
+        start_chunk=start_chunk,
+        check=check,
+        on_chunk=on_chunk,
+        checkpoint=ck,
+        progress=bar,
+        measure=lambda k, s: 1e3 * float(s.coupled.dem.time),
+        label="inhaler",
+        quiet=quiet,
+        stats=stats_now,
+        until=finished,
+    )
+    summ = inh.exit_summary(state)
+    _write(state, summ, finished=True)
+    per_chunk, warm = stats_now.seconds_per_chunk()
+    sim_ms_per_chunk = 1e3 * steps_per_chunk * gas_dt
+    summary = {
+        **summ,
+        "balance": inh.api_balance(state, walls),
+        "particles": n,
+        "substeps": setup.config.substeps,
+        "dt_cfd": gas_dt,
+        "dt_dem": float(setup.dt_dem),
+        "wall_s_this_session": time.perf_counter() - t_wall,
+        "wall_s_per_simulated_ms": per_chunk / sim_ms_per_chunk,
+        "wall_s_per_simulated_ms_excludes_compile": warm,
+    }
+    tmp = os.path.join(args.out, ".summary.json.tmp")
+    with open(tmp, "w") as f:
+        json.dump(summary, f, indent=2)
+    os.replace(tmp, os.path.join(args.out, "summary.json"))
+    from jaxdpi.plot_inhaler import exit_figure
+
+    results = inhaler_results.read_results(os.path.join(args.out, "inhaler.h5"))
+    cone_x = geom.pile_cone().axis_x
+    exit_figure(
+        results,
+        os.path.join(args.out, "exits.png"),
+        cone_x,
+        title=f"{dose.method}, N = {dose.factor}",
+    )
+    p = state.coupled.dem.particles
+    carriers = np.asarray(p.x)[(np.asarray(p.species) == 0) & np.asarray(p.active)]
+    figures.midplane_speed(
+        setup.gas, state.coupled.gas, os.path.join(args.out, "fig5_midplane.png"), points=carriers
+    )
+    say(
+        f"[inhaler] done at t = {1e3 * summ['time']:.2f} ms: carriers left {summ['carrier_exited_fraction']:.3f}, "
+        f"API left {summ['api_exited_fraction']:.3f}; of the API that left DF {summ['df_exit']:.3f}, "
+        f"FPF {summ['fpf_exit']:.3f}; {summary['wall_s_per_simulated_ms']:.2f} s per simulated ms "
+        f"({'compile excluded' if warm else 'compile included'}). Results in {args.out}/"
+    )
+    return 0

@@ -1,0 +1,111 @@
+"""HDF5 results of an inhaler run (``OUT/inhaler.h5``), rewritten atomically at every output.
+
+Schema (every dataset has a ``units`` attribute and an ``axes`` attribute naming its
+dimensions):
+
+* root attributes: ``config_toml`` (the whole resolved configuration), ``jaxdpi_version``,
+  ``jax_version``, ``device``, ``time`` (s, simulated time of this write), ``finished``.
+* ``/particles``: per particle (axis ``particle``): ``pid``, ``species`` (0 carrier,
+  1 API), ``radius`` (m, simulated sphere), ``primaries`` (primary particles each stands
+  for), ``agglomerate`` (id of the agglomerate it started in).
+* ``/exits``: per particle: ``exit_time`` (s; inf: still inside), ``exit_position`` (m,
+  (particle, xyz)), ``exit_detached`` (API whose cluster held no carrier at exit),
+  ``exit_fine`` (in a fine cluster, volume-equivalent diameter ≤ cut-off),
+  ``exit_members`` (simulated API in its cluster at exit), ``detach_time`` (s, first
+  detachment; inf: never), ``detach_x`` (m, axial position then; NaN: never).
+* ``/timeseries``: per output (axis ``output``): ``time`` (s), ``inlet_speed`` (m/s),
+  ``carriers_inside`` (fraction of carrier primaries), ``api_exited``, ``df_exit``,
+  ``fpf_exit``, ``df_dose``, ``fpf_dose``, ``df_inside``, ``api_on_walls`` (fractions of
+  API primaries), ``dp`` (Pa, inlet − outlet), ``courant`` (-), ``max_gas_speed`` (m/s).
+* ``/frames``: particle frames for ParaView (``inhaler_particles.xdmf``): ``x`` (m,
+  (frame, particle, xyz)), ``time`` (s, (frame,)), ``radius``, ``species``.
+* ``/summary``: attributes of :func:`jaxdpi.scenarios.inhaler.exit_summary` at this write.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import h5py
+import numpy as np
+
+
+def _dataset(group, name, data, units, axes):
+    d = group.create_dataset(name, data=np.asarray(data))
+    d.attrs["units"] = units
+    d.attrs["axes"] = axes
+    return d
+
+
+PARTICLE_FIELDS = {
+    "pid": ("-", "particle"),
+    "species": ("-", "particle"),
+    "radius": ("m", "particle"),
+    "primaries": ("-", "particle"),
+    "agglomerate": ("-", "particle"),
+}
+EXIT_FIELDS = {
+    "exit_time": ("s", "particle"),
+    "exit_position": ("m", "particle, xyz"),
+    "exit_detached": ("-", "particle"),
+    "exit_fine": ("-", "particle"),
+    "exit_members": ("-", "particle"),
+    "detach_time": ("s", "particle"),
+    "detach_x": ("m", "particle"),
+}
+SERIES_UNITS = {
+    "time": "s",
+    "inlet_speed": "m/s",
+    "dp": "Pa",
+    "courant": "-",
+    "max_gas_speed": "m/s",
+}
+
+
+def write_results(
+    path, *, attrs: dict, particles: dict, exits: dict, series: dict, frames: dict, summary: dict
+):
+    """Write the whole results file to a temporary name and rename it (atomic)."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(suffix=".h5.tmp", dir=folder)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            for k, v in attrs.items():
+                f.attrs[k] = v
+            g = f.create_group("particles")
+            for k, (u, a) in PARTICLE_FIELDS.items():
+                _dataset(g, k, particles[k], u, a)
+            g = f.create_group("exits")
+            for k, (u, a) in EXIT_FIELDS.items():
+                _dataset(g, k, exits[k], u, a)
+            g = f.create_group("timeseries")
+            for k, v in series.items():
+                _dataset(g, k, v, SERIES_UNITS.get(k, "fraction of API primaries"), "output")
+            g = f.create_group("frames")
+            _dataset(g, "x", frames["x"], "m", "frame, particle, xyz")
+            _dataset(g, "time", frames["time"], "s", "frame")
+            _dataset(g, "radius", particles["radius"], "m", "particle")
+            _dataset(g, "species", np.asarray(particles["species"], np.int32), "-", "particle")
+            g = f.create_group("summary")
+            for k, v in summary.items():
+                g.attrs[k] = v
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def read_results(path) -> dict:
+    """The results file as nested dicts of numpy arrays (plus ``attrs`` and ``summary``)."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        out["attrs"] = {k: f.attrs[k] for k in f.attrs}
+        for name in ("particles", "exits", "timeseries", "frames"):
+            out[name] = {k: f[name][k][...] for k in f[name]}
+        out["summary"] = {k: f["summary"].attrs[k] for k in f["summary"].attrs}
+    return out

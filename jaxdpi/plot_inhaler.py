@@ -1,0 +1,108 @@
+"""Figures of an inhaler run (matplotlib; never imported by the core).
+
+* :func:`exit_figure` — the paper's Fig. 5f–g (exit-time profiles of carriers and API),
+  Fig. 8a (cluster sizes of the released API that left), Fig. 11 (cumulative DF against
+  axial distance from the pile) and DF/FPF of what left over time, in one 2 × 2 figure.
+* :func:`comparison_figure` — Fig. 6a-style bars of FPF and DF for several runs
+  (methods, N).
+
+Files are written to a temporary name and renamed.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+
+
+def _save(fig, path):
+    fd, tmp = tempfile.mkstemp(suffix=".png", dir=os.path.dirname(os.path.abspath(path)))
+    os.close(fd)
+    fig.savefig(tmp, dpi=120)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def exit_figure(results: dict, path, pile_x: float, title: str = ""):
+    """2 × 2 summary figure from :func:`jaxdpi.io.inhaler_results.read_results` data."""
+    plt = _plt()
+    part, ex, ts = results["particles"], results["exits"], results["timeseries"]
+    api = part["species"] == 1
+    w = part["primaries"]
+    t_exit = ex["exit_time"]
+    out = np.isfinite(t_exit)
+    t_end = float(ts["time"][-1]) if len(ts["time"]) else 1.0
+    bins = np.linspace(0.0, t_end, 41)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    ax = axes[0, 0]
+    for name, sel, colour in (("carriers", ~api, "tab:green"), ("API", api, "tab:red")):
+        h, _ = np.histogram(t_exit[sel & out], bins=bins, weights=w[sel & out])
+        frac = h / max(w[sel].sum(), 1e-300)
+        ax.step(1e3 * bins[:-1], frac, where="post", color=colour, label=name)
+    ax.set_xlabel("exit time [ms]")
+    ax.set_ylabel("fraction of dose per bin")
+    ax.set_title("exit-time profiles (Fig. 5f-g)")
+    ax.legend()
+    ax = axes[0, 1]
+    sel = api & out & ex["exit_detached"].astype(bool)
+    k = np.clip(ex["exit_members"][sel], 1, 16)
+    hist = np.bincount(k - 1, weights=w[sel], minlength=16)
+    total = w[sel].sum()
+    ax.bar(np.arange(1, 17), hist / total if total > 0 else hist, color="tab:red")
+    ax.set_xlabel("simulated API in released cluster (16: 16 or more)")
+    ax.set_ylabel("fraction of released API that left")
+    ax.set_title("released cluster sizes (Fig. 8a)")
+    ax = axes[1, 0]
+    dist = pile_x - ex["detach_x"]
+    d_grid = np.linspace(0.0, pile_x + 5e-3, 100)
+    dose = w[api].sum()
+    cum = [w[api & np.isfinite(dist) & (dist <= d)].sum() / dose for d in d_grid]
+    ax.plot(1e3 * d_grid, cum, color="tab:blue")
+    ax.axvline(1e3 * pile_x, color="grey", ls=":", label="outlet plane")
+    ax.set_xlabel("axial distance from the pile [mm]")
+    ax.set_ylabel("cumulative DF (fraction of dose)")
+    ax.set_title("where API detaches (Fig. 11)")
+    ax.legend()
+    ax = axes[1, 1]
+    tt = 1e3 * ts["time"]
+    for key, style in (("df_exit", "-"), ("fpf_exit", "--"), ("df_inside", ":")):
+        ax.plot(tt, ts[key], style, label=key)
+    ax.plot(tt, ts["api_exited"], "-", color="k", alpha=0.5, label="API exited")
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("fraction")
+    ax.set_ylim(0, 1.05)
+    ax.set_title("DF and FPF of what left, over time")
+    ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def comparison_figure(labels, summaries, path, title="FPF and DF of what left (Fig. 6a)"):
+    """Grouped bars of ``fpf_exit`` and ``df_exit`` for several runs."""
+    plt = _plt()
+    x = np.arange(len(labels))
+    fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(labels) + 2), 4))
+    ax.bar(x - 0.2, [s["fpf_exit"] for s in summaries], 0.4, label="FPF")
+    ax.bar(x + 0.2, [s["df_exit"] for s in summaries], 0.4, label="DF")
+    ax.set_xticks(x, labels, rotation=20)
+    ax.set_ylabel("fraction of API that left")
+    ax.set_ylim(0, 1)
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
