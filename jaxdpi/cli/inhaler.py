@@ -83,11 +83,18 @@ def schema():
                 choices=("wen_yu", "di_felice", "beetstra", "koch_hill"),
             ),
             "drag_mode": Key(
-                "substep",
+                "held",
                 str,
                 "",
-                "drag re-evaluated every DEM step or held",
-                choices=("substep", "held"),
+                "drag held over the DEM block (CFDEMcoupling) or re-evaluated every DEM step",
+                choices=("held", "substep"),
+            ),
+            "cfd_dt": Key(
+                None,
+                float | None,
+                "s",
+                "gas step (default: 0.9 x safe at the run's top speed)",
+                gt=0,
             ),
             "pressure_force": Key(True, bool, "", "pressure-gradient force on particles"),
             "eps_min": Key(0.3, float, "", "lower clip of the gas volume fraction", gt=0, lt=1),
@@ -102,6 +109,13 @@ def schema():
             "gas_every": Key(5, int, "", "gas snapshot every this many outputs", ge=1),
             "seed": Key(0, int, "", "seed of the pile", ge=0),
             "settle_time": Key(1e-3, float, "s", "pile settling time before the quench", gt=0),
+            "cone": Key(
+                "paper",
+                str,
+                "",
+                "dose cone: the paper's (PHYSICS.md 6: r 0.8 mm, h 1 mm) or one of that shape fitted to the dose",
+                choices=("paper", "fitted"),
+            ),
             "cutoff": Key(5e-6, float, "m", "FPF volume-equivalent diameter cut-off", gt=0),
         },
     }
@@ -224,8 +238,15 @@ def _build_pile(cfg, dose, walls, dem_params, say):
     from jaxdpi.scenarios.pile import build_pile
 
     t0 = time.perf_counter()
+    cone = None
+    if cfg["run"]["cone"] == "fitted":
+        from jaxdpi.scenarios.pile import fitted_cone
+
+        envelope = 0.5 * dose.carrier_sim_diameter + dose.api_sim_diameter
+        cone = fitted_cone(dose.carrier_entities, envelope)
     pile = build_pile(
         dose,
+        cone=cone,
         walls=walls,
         params=dem_params,
         seed=cfg["run"]["seed"],
