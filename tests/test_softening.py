@@ -61,3 +61,40 @@ def test_softening_gaps_documented_tutorial_case():
     s0, s_soft = softening_gaps(0.3147, 1e-9, R_I, R_J)
     assert s_soft - s0 == pytest.approx(1e-9 / np.sqrt(0.3147), rel=2e-3)  # Derjaguin limit
     assert 0 < s0 < s_soft
+
+
+def test_softened_impact_accepts_its_own_time_step():
+    """The impact Simulation checks dt against the run's (softened) moduli, not the
+    paper's: the advisor's step at 1e7 Pa is refused for 1e9 Pa."""
+    from jaxdpi.dem import UnsafeTimeStepError
+    from jaxdpi.scenarios.agglomerate import AgglomerateSpec
+    from jaxdpi.scenarios.impact import _impact_simulation, _stiffness_key
+
+    spec = AgglomerateSpec(factor=13)
+    soft = soften(DEMParams.create(hamaker=1e-19, gravity=(0.0, 0.0, 0.0)), 1e7)
+    sim = _impact_simulation(spec, "wall", 2e-6, 2e-8, False, 1.0, stiffness=_stiffness_key(soft))
+    assert sim.dt == 2e-8
+    with pytest.raises(UnsafeTimeStepError):
+        _impact_simulation(spec, "wall", 2e-6, 2e-8, False, 1.0)
+
+
+@pytest.mark.slow  # ~25 s CPU (compilation), over a minute on a loaded 2-core machine
+def test_resettle_under_softened_stiffness_keeps_the_configuration():
+    """Re-equilibrating a stiff-formed agglomerate at 1e7 Pa (Gu-corrected) deepens
+    every API-carrier overlap to the soft equilibrium (about (theta / ratio)^(2/3) =
+    6.3x the real 1.04 nm) and moves the API only radially."""
+    from jaxdpi.scenarios import agglomerate as ag
+
+    spec = ag.AgglomerateSpec(factor=13)  # 10 API
+    rng = np.random.default_rng(3)
+    d = ag.insert_api(rng, spec.n_sim, spec.carrier_radius, spec.sim_api_radius, (0.0, 0.0))
+    unit = d / np.linalg.norm(d, axis=1, keepdims=True)
+    start = unit * (spec.carrier_radius + spec.sim_api_radius - 1.04e-9)  # real overlap
+    soft = soften(DEMParams.create(hamaker=1e-19), 1e7)
+    g = ag.resettle_agglomerates(spec, start, soft)
+    assert np.all(g.stats["attached"] == 1.0)
+    overlap = spec.carrier_radius + spec.sim_api_radius - np.linalg.norm(g.api_positions[0], axis=1)
+    assert np.all((overlap > 5e-9) & (overlap < 8e-9))
+    shift = g.api_positions[0] - start
+    sideways = shift - np.sum(shift * unit, axis=1, keepdims=True) * unit
+    assert np.max(np.linalg.norm(sideways, axis=1)) < 1e-10

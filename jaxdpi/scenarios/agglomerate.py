@@ -409,6 +409,81 @@ def form_agglomerates(
     return Formed(x[:, 1:] - x[:, :1], seeds, out_stats)
 
 
+def resettle_agglomerates(
+    spec: AgglomerateSpec,
+    api_positions,
+    params: DEMParams,
+    *,
+    dt=2e-9,
+    damping_rate=2e6,
+    damping_time=4e-6,
+    ke_tolerance=1e-3,
+    max_settle_rounds=5,
+    config: DEMConfig | None = None,
+) -> Formed:
+    """Re-equilibrate formed agglomerates under other contact parameters, keeping them.
+
+    Step 3-4 of :func:`form_agglomerates` (damped settling, check, quench) started from
+    given API positions instead of an insertion. Used to impact the *same*
+    configurations with a softened stiffness (:func:`jaxdpi.dem.softening.soften`):
+    the equilibrium overlap of a softened cohesive contact is several times the real
+    one, and an agglomerate formed stiff and impacted soft would start with every
+    contact pulling in (releasing energy comparable to the work of separation). The
+    API move radially by the overlap change (nm); ``stats['max_shift']`` (m) reports
+    the largest API displacement relative to the carrier.
+
+    Args:
+        spec: AgglomerateSpec. api_positions: (B, n_sim, 3) or (n_sim, 3) API centres
+            relative to the carrier (m), e.g. ``Formed.api_positions``.
+        params: DEMParams to settle under (gravity is removed).
+        dt: time step (s), checked against ``params`` and the real stiffness.
+        damping_rate, damping_time, ke_tolerance, max_settle_rounds, config: as in
+            :func:`form_agglomerates`.
+
+    Returns:
+        :class:`Formed` (seeds -1; stats as :func:`form_agglomerates` plus 'max_shift').
+
+    Raises:
+        RuntimeError if an API detaches or the kinetic-energy criterion is not met.
+    """
+    pos = np.asarray(api_positions, float)
+    pos = pos[None] if pos.ndim == 2 else pos
+    params = formation_params(params)
+    config = DEMConfig() if config is None else config
+    plist = [agglomerate_particles(spec, p) for p in pos]
+    sim = _formation_simulation(spec, config, float(dt))
+    check_time_step(float(dt), plist[0], params, 0.1)
+    b = pos.shape[0]
+    pb = broadcast_params(params, b)
+    st = _batch.init_batch(sim, plist, pb)
+    p0 = plist[0]
+    species = np.asarray(p0.species)
+    api = species == mat.API
+    w_sep = separation_work(params, spec)
+    n_damp = max(1, int(round(damping_time / dt)))
+    for _ in range(max(1, int(max_settle_rounds))):
+        st = _batch.damped_run_batch(sim, st, pb, n_damp, damping_rate)
+        max_ke = _max_api_kinetic_energy(st, p0, api)
+        if np.all(max_ke <= ke_tolerance * w_sep):
+            break
+    x = np.asarray(st.particles.x)
+    radius = np.asarray(p0.radius)
+    stats = [contact_stats(x[k], radius, species) for k in range(b)]
+    bad = [k for k in range(b) if stats[k]["attached"] < 1.0 or max_ke[k] > ke_tolerance * w_sep]
+    if bad:
+        k = bad[0]
+        raise RuntimeError(
+            f"re-settling (configuration {k}) failed: attached fraction "
+            f"{stats[k]['attached']:.3f}, largest API kinetic energy {max_ke[k]:.3g} J "
+            f"(tolerance {ke_tolerance * w_sep:.3g} J); raise damping_time"
+        )
+    new = x[:, 1:] - x[:, :1]
+    out_stats = {key: np.array([s[key] for s in stats]) for key in stats[0]}
+    out_stats["max_api_ke"] = max_ke
+    out_stats["max_shift"] = np.linalg.norm(new - pos, axis=-1).max(axis=1)
+    return Formed(new, np.full(b, -1), out_stats)
+
+
 def _max_api_kinetic_energy(st, p0, api):
     """(B,) largest API kinetic energy (J) relative to the carrier, incl. rotation."""
     v = np.asarray(st.particles.v) - np.asarray(st.particles.v)[:, :1]

@@ -208,9 +208,12 @@ def _impact_simulation(
     rolling_model: str = "cdt",
     scale_rolling: bool = True,
     api_api: bool = True,
+    stiffness: tuple | None = None,
 ) -> Simulation:
     # Cached per layout so repeated calls (seeds, speeds, resumed sweeps) reuse the
-    # compiled programs.
+    # compiled programs. ``stiffness`` (see _stiffness_key) gives the moduli the time
+    # step is checked against; None = the paper's (a softened run needs its own, or its
+    # larger time step would be refused against the real stiffness).
     from jaxdpi.scenarios.agglomerate import insert_api
 
     rng = np.random.default_rng(0)
@@ -226,9 +229,17 @@ def _impact_simulation(
         if target == "wall"
         else ()
     )
+    check_params = formation_params()
+    if stiffness is not None:
+        young, young_wall, poisson, poisson_wall = stiffness
+        check_params = eqx.tree_at(
+            lambda q: (q.young, q.young_wall, q.poisson, q.poisson_wall),
+            check_params,
+            tuple(jnp.asarray(v, jnp.float64) for v in (young, young_wall, poisson, poisson_wall)),
+        )
     return _batch.BatchSimulation(
         p,
-        formation_params(),
+        check_params,
         walls=walls,
         config=DEMConfig(
             skin=skin,
@@ -238,6 +249,16 @@ def _impact_simulation(
         ),
         dt=dt,
         max_speed=max_speed,
+    )
+
+
+def _stiffness_key(params: DEMParams) -> tuple:
+    """Hashable (young, young_wall, poisson, poisson_wall) of concrete params."""
+    return (
+        tuple(float(v) for v in np.asarray(params.young)),
+        float(params.young_wall),
+        tuple(float(v) for v in np.asarray(params.poisson)),
+        float(params.poisson_wall),
     )
 
 
@@ -378,6 +399,7 @@ def run_impacts(
         imp.rolling_model,
         bool(imp.scale_rolling),
         bool(imp.api_api),
+        _stiffness_key(params),
     )
     check_time_step(imp.dt, members[0], params, max_speed)
     b = len(members)
