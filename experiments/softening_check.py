@@ -7,8 +7,8 @@ representative N = 1 and 10) at normal speeds ``--speeds``, for each Young's mod
 reference) with the Gu et al. correction (:func:`jaxdpi.dem.softening.soften`), and for
 each modulus in ``--uncorrected`` without it (moduli scaled, cohesion left as it is).
 Each stiffness runs at the time step the advisor recommends for it
-(:func:`jaxdpi.dem.timestep.advise`, t_c/20 at the largest speed; ``--dt-real``
-overrides the reference's).
+(:func:`jaxdpi.dem.timestep.advise`, t_c/20 at ``--advise-speed``, default 1 m/s, or
+the largest of ``--speeds`` if higher; ``--dt-real`` overrides the reference's).
 
 Same configurations for every stiffness: the agglomerates are formed once per
 (N, seed) with the *real* stiffness (:func:`form_agglomerates`, shortened protocol,
@@ -87,10 +87,9 @@ def point_params(young, corrected):
     )
 
 
-def advised_dt(spec, params, speeds):
+def advised_dt(spec, params, advise_speed):
     p = wall_impact_particles(spec, ImpactSpec(), np.zeros((spec.n_sim, 3)) + [0, 0, 40e-6], 1.0)
-    max_speed = float(np.ceil(max(speeds) * 10) / 10)
-    return advise(p, params, max_speed)
+    return advise(p, params, float(advise_speed))
 
 
 # ------------------------------------------------------------------ storage
@@ -126,11 +125,11 @@ def formed_positions(out, spec, seeds, log):
 
 
 # ------------------------------------------------------------------ one point
-def run_point(out, data, factor, young, corrected, seeds, speeds, dt_real, log):
+def run_point(out, data, factor, young, corrected, seeds, speeds, dt_real, advise_speed, log):
     key = point_key(factor, young, corrected)
     spec = AgglomerateSpec(factor=factor)
     params = point_params(young, corrected)
-    timing = advised_dt(spec, params, speeds)
+    timing = advised_dt(spec, params, max(advise_speed, max(speeds)))
     dt = timing["recommended_dt"] if (young != YOUNG_REAL or dt_real is None) else dt_real
     pt = data["points"].setdefault(
         key,
@@ -266,10 +265,6 @@ def _corr(p):
     return "real" if p["young"] == YOUNG_REAL else ("Gu" if p["corrected"] else "none")
 
 
-def _first_batch(pt):
-    return pt["batches"][0] if pt["batches"] else None
-
-
 def _common_seeds(pts, speed):
     sets = [{r["seed"] for r in p["runs"].values() if r["speed"] == speed} for p in pts]
     return sorted(set.intersection(*sets)) if sets else []
@@ -329,37 +324,36 @@ def report(out, data, log):
                 )
     lines += [
         "",
-        "Cost: the timed impact batch of each point (first batch: the same seeds x speeds for "
-        "every point of one N; compilation excluded, done in a warm-up call). Speed-up = the "
-        "reference's wall time / the point's (a batch runs until its slowest member has "
+        "Cost: each timed impact batch (one batch per run of the script: seeds x speeds, the "
+        "same for every point of one N; compilation excluded, done in a warm-up call). "
+        "Speed-up = the reference's wall time for the same batch / the point's (a batch runs until its slowest member has "
         "settled, so this includes differences of the stopping time); per simulated us: the "
         "same at equal simulated time; steps: the load-independent ratio of step counts.",
         "",
-        "| N | E_sim (Pa) | correction | dt (ns) | impacts | steps | simulated (us) | wall (s) "
-        "| warm-up (s) | load avg | speed-up (wall) | speed-up (per simulated us) "
-        "| speed-up (steps) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| N | E_sim (Pa) | correction | dt (ns) | seeds | impacts | steps | simulated (us) "
+        "| wall (s) | warm-up (s) | load avg | list regrowths | speed-up (wall) "
+        "| speed-up (per simulated us) | speed-up (steps) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for p in order:
-        b = _first_batch(p)
         ref = pts.get(point_key(p["factor"], YOUNG_REAL, True))
-        rb = _first_batch(ref) if ref else None
-        if b is None:
-            continue
-        same = rb is not None and rb["seeds"] == b["seeds"] and rb["speeds"] == b["speeds"]
-        sw = f"{rb['wall_s'] / b['wall_s']:.2f}" if same else "-"
-        ss = f"{rb['steps'] / b['steps']:.2f}" if same else "-"
-        su = (
-            f"{(rb['wall_s'] / rb['simulated_s']) / (b['wall_s'] / b['simulated_s']):.2f}"
-            if same
-            else "-"
-        )
-        lines.append(
-            f"| {p['factor']} | {p['young']:.0e} | {_corr(p)} | "
-            f"{1e9 * p['dt']:.2f} | {b['members']} | {b['steps']} | {1e6 * b['simulated_s']:.0f} | "
-            f"{b['wall_s']:.1f} | {b['compile_s']:.1f} | {b['loadavg_start']:.1f}-"
-            f"{b['loadavg_end']:.1f} | {sw} | {su} | {ss} |"
-        )
+        for k, b in enumerate(p["batches"]):
+            rb = ref["batches"][k] if ref and k < len(ref["batches"]) else None
+            same = rb is not None and rb["seeds"] == b["seeds"] and rb["speeds"] == b["speeds"]
+            sw = f"{rb['wall_s'] / b['wall_s']:.2f}" if same else "-"
+            ss = f"{rb['steps'] / b['steps']:.2f}" if same else "-"
+            su = (
+                f"{(rb['wall_s'] / rb['simulated_s']) / (b['wall_s'] / b['simulated_s']):.2f}"
+                if same
+                else "-"
+            )
+            seeds = f"{b['seeds'][0]}-{b['seeds'][-1]}"
+            lines.append(
+                f"| {p['factor']} | {p['young']:.0e} | {_corr(p)} | {1e9 * p['dt']:.2f} | "
+                f"{seeds} | {b['members']} | {b['steps']} | {1e6 * b['simulated_s']:.0f} | "
+                f"{b['wall_s']:.1f} | {b['compile_s']:.1f} | {b['loadavg_start']:.1f}-"
+                f"{b['loadavg_end']:.1f} | {b.get('list_regrows', '-')} | {sw} | {su} | {ss} |"
+            )
     text = "\n".join(lines) + "\n"
     (out / "table.md").write_text(text)
     figure(out, data)
@@ -448,7 +442,15 @@ def main(argv=None) -> int:
     ap.add_argument("--dt-real", type=float, default=None, help="dt (s) of the 1e9 reference")
     ap.add_argument("--out", default="experiments/results/softening")
     ap.add_argument("--report", action="store_true", help="only rewrite table and figure")
+    ap.add_argument(
+        "--advise-speed",
+        type=float,
+        default=1.0,
+        help="impact speed (m/s) the time step is advised for (at least the largest of "
+        "--speeds), so that a point keeps one dt when speeds are added later",
+    )
     args = ap.parse_args(argv)
+    adv = args.advise_speed
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.seeds[0])) if len(args.seeds) == 1 else list(args.seeds)
@@ -466,11 +468,13 @@ def main(argv=None) -> int:
             raise SystemExit(f"--young / --uncorrected: {bad} Pa is not in (0, {YOUNG_REAL:g}]")
         for factor in args.factors:
             for young in args.young:
-                run_point(out, data, factor, young, True, seeds, args.speeds, args.dt_real, log)
+                run_point(
+                    out, data, factor, young, True, seeds, args.speeds, args.dt_real, adv, log
+                )
             for young in args.uncorrected:
                 if young != YOUNG_REAL:
                     run_point(
-                        out, data, factor, young, False, seeds, args.speeds, args.dt_real, log
+                        out, data, factor, young, False, seeds, args.speeds, args.dt_real, adv, log
                     )
     report(out, data, lambda m: None)
     wall = time.perf_counter() - t0
