@@ -373,7 +373,7 @@ def figure(out, data):
     speeds = sorted({r["speed"] for p in pts.values() for r in p["runs"].values()})
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     fig, axes = plt.subplots(
-        2, len(factors), figsize=(5.0 * len(factors), 7.0), squeeze=False, sharex=True
+        2, len(factors), figsize=(5.0 * len(factors), 7.6), squeeze=False, sharex=True
     )
     for c, factor in enumerate(factors):
         for row, field, label in ((0, "df", "DF"), (1, "rebound", "carrier rebound $v_z/v$")):
@@ -421,8 +421,9 @@ def figure(out, data):
             else:
                 ax.set_xlabel("$E_{sim}$ (Pa)   (1e9 = real)")
             ax.grid(alpha=0.3)
-        axes[0, c].legend(fontsize=7, framealpha=0.6)
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(out / "softening_df.png", dpi=120)
     plt.close(fig)
 
