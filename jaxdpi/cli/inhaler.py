@@ -59,7 +59,12 @@ def schema():
             "hamaker": Key(1e-19, float, "J", "Hamaker constant, all pairs", gt=0),
             "s_min": Key(1e-9, float, "m", "minimum separation of the vdW law", gt=0),
             "young_sim": Key(
-                1e7, float, "Pa", "simulated Young's modulus (real 1e9; Gu correction)", gt=0
+                3e8,
+                float,
+                "Pa",
+                "simulated Young's modulus with the Gu correction (real 1e9; 3e8 keeps the "
+                "microscale DF within the seed scatter, 1e8 and 1e7 do not: MICROSCALE_NOTES.md)",
+                gt=0,
             ),
             "wall_cohesion": Key(False, bool, "", "particle-wall van der Waals"),
         },
