@@ -20,6 +20,7 @@ from jaxdpi.cfd._setup import (
     safe_time_step,
     screen_haler,
     straight_pipe,
+    vertical_column,
 )
 from jaxdpi.cfd._step import (
     GasForcing,
@@ -53,4 +54,5 @@ __all__ = [
     "screen_haler",
     "step",
     "straight_pipe",
+    "vertical_column",
 ]

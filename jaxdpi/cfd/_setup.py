@@ -498,3 +498,92 @@ def periodic_box(
         peak=0.0,
         cs=cs,
     )
+
+
+def vertical_column(
+    width,
+    height,
+    spacing,
+    *,
+    superficial_speed,
+    ramp_rate=None,
+    nu,
+    rho=1.0,
+    dt,
+    model="none",
+    variable_eps=True,
+):
+    """A vertical square column: uniform-velocity inlet at the bottom, outlet on top.
+
+    The box ``[0, width]² × [0, height]`` (gravity is the caller's, −z for a bed):
+    its four side faces are no-slip ``"wall"`` box faces, the bottom face ``z = 0``
+    is a wall carrying a uniform inlet over its whole area (so the superficial
+    velocity is exactly the inlet speed) and the top face ``z = height`` is the
+    pressure outlet (p = 0, zero-gradient velocity). There is no penalised solid
+    (χ ≡ 0): the column's walls are the box faces. Made for packed and fluidised
+    beds (CFDEMcoupling's ErgunTestMPI, experiments/ergun_bed.py).
+
+    Args:
+      width, height: column cross-section edge and height [m]; each a whole number
+        of cells of edge ``spacing`` [m] (within 1e-9 of one), at least 2 cells.
+      superficial_speed: inlet plateau speed U [m/s] (``inlet_peak``).
+      ramp_rate: inlet acceleration [m/s²]; the inlet speed is
+        ``min(ramp_rate · t, U)`` (start a ramp at U₀ by starting the gas state at
+        t₀ = U₀ / ramp_rate). ``None``: a step to U (ramp over one Δt).
+      nu, rho: gas kinematic viscosity [m²/s] and density [kg/m³].
+      dt: time step [s], checked against :func:`check_time_step` at speed U.
+      model: sub-grid model (``"none"``: laminar, right for a bed at Re_p ~ 1).
+      variable_eps: ε-weighted pressure solve (needed by the coupling; default on).
+    Returns:
+      :class:`GasParams`.
+    Raises:
+      ValueError naming the parameter (non-positive or non-whole-cell sizes, Δt over
+      the limit).
+    """
+    for name, value in (("width", width), ("height", height), ("spacing", spacing)):
+        check_positive(name, value)
+    check_positive("superficial_speed", superficial_speed)
+    cells = []
+    for name, value in (("width", width), ("height", height)):
+        n = value / spacing
+        if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 2:
+            raise ValueError(
+                f"{name}={value:.6g} m must be a whole number (>= 2) of cells of "
+                f"spacing={spacing:.6g} m, got {n:.6g} cells"
+            )
+        cells.append(int(round(n)))
+    nxy, nz = cells
+    check_positive("dt", dt)
+    bc = (("wall", "wall"), ("wall", "wall"), ("wall", "outlet"))
+    config = GasConfig(
+        shape=(nxy, nxy, nz),
+        spacing=float(spacing),
+        bc=bc,
+        inlet=(2, 0),
+        model=model,
+        variable_eps=variable_eps,
+    )
+    check_time_step(
+        dt,
+        spacing,
+        superficial_speed,
+        nu,
+        advection=config.advection,
+        time_scheme=config.time_scheme,
+    )
+    if ramp_rate is None:
+        ramp_rate = superficial_speed / dt
+    check_positive("ramp_rate", ramp_rate)
+    chi = tuple(np.zeros(config.face_shape(d)) for d in range(3))
+    return _params(
+        config,
+        chi,
+        np.zeros(config.shape),
+        np.ones((nxy, nxy, 1)),
+        rho=rho,
+        nu=nu,
+        dt=dt,
+        rate=ramp_rate,
+        peak=superficial_speed,
+        cs=0.17,
+    )
