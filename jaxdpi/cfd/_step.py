@@ -122,7 +122,7 @@ def init_state(params: GasParams, u=None) -> GasState:
         u = tuple(jnp.zeros(cfg.face_shape(d)) for d in range(3))
     zeros = jnp.zeros(cfg.shape)
     return GasState(
-        t=jnp.asarray(0.0),
+        t=jnp.asarray(0.0, dtype=jnp.float64),  # strong type: no second compile
         u=tuple(jnp.asarray(c) for c in u),
         p=zeros,
         eps=jnp.ones(cfg.shape),
@@ -227,8 +227,7 @@ def step(params: GasParams, state: GasState, forcing: GasForcing) -> GasState:
         # the projection then solves ∇·(ε a ∇φ) = ∇·(ε a û) + ∂ε/∂t.
         weight = tuple(1.0 / (1.0 + dt * k) for k in forcing.drag_rate)
         u_star = tuple(
-            (v + dt * kv) * a
-            for v, kv, a in zip(u_star, forcing.drag_accel, weight, strict=True)
+            (v + dt * kv) * a for v, kv, a in zip(u_star, forcing.drag_accel, weight, strict=True)
         )
     t_new = state.t + dt
     u_new = apply_box_bc(params, u_star, t_new)

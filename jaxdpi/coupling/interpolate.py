@@ -42,20 +42,34 @@ def lattice_shape(config: GasConfig, component: int | None):
     return config.shape if component is None else config.face_shape(component)
 
 
-def stencil(config: GasConfig, component: int | None, x) -> Stencil:
-    """Trilinear stencil of the lattice of ``component`` (0, 1, 2 faces; ``None`` centres).
+INTERPOLATIONS = ("cell", "trilinear")
+
+
+def stencil(config: GasConfig, component: int | None, x, kind: str = "trilinear") -> Stencil:
+    """Stencil of the lattice of ``component`` (0, 1, 2 faces; ``None`` centres).
 
     Args:
       x: (N, 3) positions [m].
+      kind: ``"trilinear"`` (8 nodes around the point) or ``"cell"``: the value of the
+        cell holding the point (CFDEMcoupling without ``interpolation``): for a
+        scalar the cell's own value, for a velocity component the mean of the cell's two
+        faces normal to it. Both are linear maps whose weights sum to 1, so
+        :func:`deposit` is their exact transpose.
     """
     shape = lattice_shape(config, component)
     h = config.spacing
     idx_lo, frac = [], []
     for a in range(3):
         offset = 0.0 if a == component else 0.5
-        s = (x[:, a] - config.origin[a]) / h - offset
-        i0 = jnp.floor(s)
-        f = s - i0
+        if kind == "cell":
+            # The holding cell: its index, and weights ½-½ over its two faces along the
+            # component's own axis (0 along the others: one node).
+            i0 = jnp.floor((x[:, a] - config.origin[a]) / h)
+            f = jnp.full_like(i0, 0.5 if a == component else 0.0)
+        else:
+            s = (x[:, a] - config.origin[a]) / h - offset
+            i0 = jnp.floor(s)
+            f = s - i0
         i0 = i0.astype(jnp.int32)
         n = shape[a]
         if config.periodic(a):
@@ -99,9 +113,9 @@ def deposit(st: Stencil, values):
     return flat.reshape(st.shape)
 
 
-def velocity_stencils(config: GasConfig, x):
+def velocity_stencils(config: GasConfig, x, kind: str = "trilinear"):
     """The three face stencils of the velocity components at positions x (N, 3)."""
-    return tuple(stencil(config, d, x) for d in range(3))
+    return tuple(stencil(config, d, x, kind) for d in range(3))
 
 
 def gas_velocity(stencils, u):

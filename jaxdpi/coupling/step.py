@@ -25,6 +25,11 @@ One coupling step advances the gas by one Δt_CFD and the particles by K DEM ste
    ``M_gas + M_particles + Δt_CFD Σ_p booked_p`` (``booked`` = the impulse in flight,
    :func:`total_momentum`) is conserved to round-off in a periodic box (tested).
 
+The gas velocity at a particle is interpolated trilinearly (default) or taken from the
+cell holding it (``interpolation="cell"``); the transpose of the same map deposits the reaction. The ε in the
+drag law is the mean ε of the cells holding the particle's 29
+mapping points.
+
 Particles get gas forces only inside the gas box and in fluid cells (cell-centred solid
 indicator < ½); elsewhere (the DEM-only region, inside a wall) they get none and deposit
 no volume.
@@ -77,6 +82,11 @@ class CouplingConfig:
         stable for particles that relax faster than Δt_CFD, such as free 2 µm API with
         τ ≈ 2e-5 s, at the price of an interpolation per DEM step: measured 1.6-3× the
         DEM step cost of a 28-particle pile).
+      interpolation: gas velocity at a particle interpolated ``"trilinear"`` (default:
+        continuous in the position) or taken from the cell holding it (``"cell"``,
+        CFDEMcoupling without ``interpolation``); the reaction is deposited with the
+        transpose of the same map. On the Ergun fixed bed the two give the same pressure
+        drop to 1e-4 (experiments/COUPLING_NOTES.md).
       two_way: give the gas the reaction of the drag (``False``: one-way coupling, the
         gas only sees ε; for validation against single-particle analytic solutions).
     """
@@ -87,6 +97,7 @@ class CouplingConfig:
     pressure_force: bool = True
     drag_mode: str = "held"
     two_way: bool = True
+    interpolation: str = "trilinear"
 
     def __post_init__(self):
         if int(self.substeps) != self.substeps or self.substeps < 1:
@@ -94,6 +105,10 @@ class CouplingConfig:
                 f"substeps (DEM steps per gas step) must be an integer >= 1, got {self.substeps}"
             )
         drag_laws.check_drag_law(self.drag_law)
+        if self.interpolation not in ip.INTERPOLATIONS:
+            raise ValueError(
+                f"interpolation must be one of {ip.INTERPOLATIONS}, got {self.interpolation!r}"
+            )
         if self.drag_mode not in DRAG_MODES:
             raise ValueError(f"drag_mode must be one of {DRAG_MODES}, got {self.drag_mode!r}")
 
@@ -187,9 +202,14 @@ def drag_beta(setup: CoupledSetup, eps_field, u_faces, particles, primaries, mas
     """
     cfg = setup.gas.config
     x = particles.x
-    stencils = ip.velocity_stencils(cfg, x)
+    stencils = ip.velocity_stencils(cfg, x, setup.config.interpolation)
     u_at = ip.gas_velocity(stencils, u_faces)
-    eps_at = ip.sample(ip.stencil(cfg, ip.CENTRES, x), eps_field)
+    # ε seen by the drag: the mean over the cells that the particle's own 29 mapping
+    # points fall in, i.e. the cells its volume went into. Interpolating ε trilinearly
+    # instead mixed a bed's surface layer with the empty cells beyond it (measured on the
+    # Ergun bed: the fixed-bed pressure drop came out 0.80 of the drag law's value).
+    cells = mapping.point_cells(cfg, x, particles.radius)
+    eps_at = jnp.mean(eps_field.reshape(-1)[cells], axis=-1)
     beta = primaries * drag_laws.drag_coefficient(
         setup.config.drag_law,
         primary_diameter(particles, primaries),

@@ -107,11 +107,11 @@ def test_fixed_bed_total_pressure_drop(fixed_bed):
     # Exact discrete balance: Δp A = the total fluid force (drag + pressure gradient).
     force = float(np.sum(np.asarray(state.booked[:, 2])))
     assert dp * area == pytest.approx(force, rel=5e-3)
-    # The drag law's value for the whole bed, N F / (ε A), is NOT reached: the spheres of
-    # the outer half cells see ε and u interpolated trilinearly from the gas-only cells
-    # next to the bed (ε_p ≈ 0.59 instead of 0.45 at the first lattice layer) and drag
-    # less. Measured with this 4-cell bed: 0.782 (experiments/COUPLING_NOTES.md, "Ergun
-    # bed"). A scheme that does not smear the bed surface should move this towards 1.
+    # The drag law's value for the whole bed, N F / (ε A), is NOT reached: the 29-point
+    # mapping spreads the outer layers' volume into the gas-only cells beyond the bed,
+    # so those spheres see ε above 0.45 and drag less. Measured with this 4-cell bed:
+    # 0.782 with ε interpolated trilinearly, 0.849 with ε the mean over the particle's
+    # own 29 mapping cells (the default; experiments/COUPLING_NOTES.md, "Ergun bed").
     n_total = float(np.sum(np.asarray(state.dem.particles.weight)))
     analytic = n_total * wen_yu_force(EPS, U) / (EPS * area)
     assert 0.75 < dp / analytic <= 1.0
