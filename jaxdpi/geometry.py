@@ -170,12 +170,15 @@ class ScreenHalerGeometry:
         origin = (lo[0], -0.5 * shape[1] * spacing, self.riser_top - shape[2] * spacing)
         return shape, origin
 
-    def dem_walls(self, cohesive=False, *, newton_steps=12):
+    def dem_walls(self, cohesive=False, *, newton_steps=12, fast=True):
         """The device's surface as DEM walls: (tube, riser, inlet disk).
 
         Args:
             cohesive: particle-wall van der Waals on all three walls (static).
             newton_steps: iterations of the closest-point search on the edge ellipse.
+            fast: skip the edge search when no point needs it (static; the results are
+                the same either way, see :meth:`ScreenHalerWall.distance`). False keeps
+                the original always-search path (benchmarks/bench_walls.py compares).
         Returns:
             tuple of three :class:`ScreenHalerWall` (see the module docstring for
             which wall reports which contact).
@@ -200,6 +203,7 @@ class ScreenHalerGeometry:
                 self.outlet_extension,
                 cohesive=cohesive,
                 newton_steps=newton_steps,
+                fast=fast,
             )
             for part in ("tube", "riser", "inlet")
         )
@@ -290,6 +294,17 @@ class ScreenHalerWall(eqx.Module):
     ``part`` is ``"tube"`` (its face, and the edge ellipse), ``"riser"`` (its face) or
     ``"inlet"`` (the riser's top disk). Build them with
     :meth:`ScreenHalerGeometry.dem_walls`; the edge rule is in the module docstring.
+
+    Cost: only the tube wall reports the edge, and only for points that see neither
+    face. With ``fast`` (the default) it runs the edge search (:func:`edge_closest_point`,
+    ``newton_steps`` iterations over every point) only when some point is such an edge
+    point (``lax.cond``); otherwise every distance is the tube face's or ``inf`` and the
+    search would be masked away, so the distances are the same bits either way, and so
+    are the normals wherever d is finite (where d = inf the normal is meaningless: the
+    search returns the edge's direction there, the skipped path the tube face's). Under
+    ``vmap`` the cond becomes a select and both branches run (correct, not faster).
+    ``fast=False`` always searches (the original path, kept for benchmarks). The riser
+    and inlet walls compute only their own part.
     """
 
     radius: jnp.ndarray
@@ -299,9 +314,18 @@ class ScreenHalerWall(eqx.Module):
     part: str = eqx.field(static=True)
     cohesive: bool = eqx.field(static=True, default=False)
     newton_steps: int = eqx.field(static=True, default=12)
+    fast: bool = eqx.field(static=True, default=True)
 
     def __init__(
-        self, part, radius, length, riser_top, outlet_extension, cohesive=False, newton_steps=12
+        self,
+        part,
+        radius,
+        length,
+        riser_top,
+        outlet_extension,
+        cohesive=False,
+        newton_steps=12,
+        fast=True,
     ):
         if part not in ("tube", "riser", "inlet"):
             raise ValueError(f"part must be 'tube', 'riser' or 'inlet', got {part!r}")
@@ -312,6 +336,7 @@ class ScreenHalerWall(eqx.Module):
         self.outlet_extension = jnp.asarray(float(outlet_extension))
         self.cohesive = bool(cohesive)
         self.newton_steps = int(newton_steps)
+        self.fast = bool(fast)
 
     def distance(self, x):
         """Distance d (N,) [m] from this wall to points x (N,3) on the gas side (``inf``
@@ -319,10 +344,29 @@ class ScreenHalerWall(eqx.Module):
         from the wall towards the point."""
         if self.part == "inlet":
             return self._inlet(x)
-        s_t, n_t, s_r, n_r, face_t, face_r = self._faces(x)
         if self.part == "riser":
+            s_r, n_r, face_r = self._riser_face(x)
             return jnp.where(face_r, s_r, jnp.inf), n_r
-        edge = ~face_t & ~face_r & self._within(x)
+        s_t, n_t, face_t = self._tube_face(x)
+        edge = ~face_t & ~self._riser_face(x)[2] & self._within(x)
+        if not self.fast:
+            return self._tube_or_edge(x, s_t, n_t, face_t, edge)
+        # No point on the edge: d is the face's or inf and the search is masked away.
+        return jax.lax.cond(
+            jnp.any(edge),
+            lambda wall, *args: wall._tube_or_edge(*args),
+            lambda wall, x, s_t, n_t, face_t, edge: (jnp.where(face_t, s_t, jnp.inf), n_t),
+            self,
+            x,
+            s_t,
+            n_t,
+            face_t,
+            edge,
+        )
+
+    def _tube_or_edge(self, x, s_t, n_t, face_t, edge):
+        """The tube wall's (d, n): its face where ``face_t``, else the edge where ``edge``
+        (no face counts), else no contact."""
         q = edge_closest_point(x, self.radius, self.length, self.newton_steps)
         dist = _safe_norm(x - q)
         n_e = (x - q) / jnp.where(dist > 0.0, dist, 1.0)[:, None]
@@ -340,17 +384,19 @@ class ScreenHalerWall(eqx.Module):
         r = self.radius
         return elbow_sdf(jnp, x[:, 0], x[:, 1], x[:, 2], r, self.length, self.length - r)
 
-    def _faces(self, x):
-        """Face distances, normals and the flags saying whether each face counts."""
-        r, axis_x = self.radius, self.length - self.radius
+    def _tube_face(self, x):
+        """Tube face distance, normal and whether the face counts (edge rule)."""
+        s_t, n_t, q_t = _tube_projection(x, self.radius)
         m = _mitre(x, self.length)
-        s_t, n_t, q_t = _tube_projection(x, r)
-        s_r, n_r, q_r = _riser_projection(x, r, axis_x)
         face_t = (_mitre(q_t, self.length) <= 0.0) & ((s_t >= 0.0) | (m <= 0.0))
+        return s_t, n_t, face_t & (x[:, 0] >= -self.outlet_extension)
+
+    def _riser_face(self, x):
+        """Riser face distance, normal and whether the face counts (edge rule)."""
+        s_r, n_r, q_r = _riser_projection(x, self.radius, self.length - self.radius)
+        m = _mitre(x, self.length)
         face_r = (_mitre(q_r, self.length) >= 0.0) & ((s_r >= 0.0) | (m >= 0.0))
-        face_t = face_t & (x[:, 0] >= -self.outlet_extension)
-        face_r = face_r & (x[:, 2] <= self.riser_top)
-        return s_t, n_t, s_r, n_r, face_t, face_r
+        return s_r, n_r, face_r & (x[:, 2] <= self.riser_top)
 
     def _inlet(self, x):
         centre = jnp.stack([self.length - self.radius, 0.0, self.riser_top])

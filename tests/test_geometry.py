@@ -439,3 +439,100 @@ def test_carrier_resting_on_the_tube_floor_stays_put(elbow_runs):
     np.testing.assert_allclose(f[..., 2], weight, rtol=1e-6)
     np.testing.assert_allclose(f[..., :2], 0.0, atol=1e-9 * weight)
     assert np.all(r["d"][-2:, :, 1:] > R_CARRIER)  # the floor is the only contact
+
+
+# --- the fast path (edge search only when some point needs it) ------------------------
+
+
+def test_fast_walls_match_the_full_edge_search():
+    """``fast`` (default) against ``fast=False`` (always search): the same distances
+    everywhere and the same normals wherever the distance is finite, under jit and under
+    vmap, for a set with edge points and a set without (tube and riser interiors), whose
+    points the skipped search would not have changed."""
+    rng = np.random.default_rng(7)
+    near = _ellipse(rng.uniform(0, 2 * np.pi, 300)) + rng.normal(size=(300, 3)) * 2e-4
+    anywhere = rng.uniform([-6e-3, -4e-3, -1e-3], [46e-3, 4e-3, 17e-3], (300, 3))
+    no_edge = np.concatenate(
+        [
+            rng.uniform([-6e-3, -3.4e-3, 0.05e-3], [30e-3, 3.4e-3, 6.9e-3], (300, 3)),
+            rng.uniform([38.6e-3, -0.2e-3, 12e-3], [44.4e-3, 0.2e-3, 17e-3], (300, 3)),
+        ]
+    )
+    mixed = np.concatenate([near, anywhere])
+    fast, full = G.dem_walls(), G.dem_walls(fast=False)
+    assert fast[0].fast and not full[0].fast
+    tube = fast[0]
+    edge = jax.jit(lambda x: ~tube._tube_face(x)[2] & ~tube._riser_face(x)[2] & tube._within(x))
+    assert np.any(edge(jnp.asarray(mixed))) and not np.any(edge(jnp.asarray(no_edge)))
+
+    one = jax.jit(lambda w, x: w.distance(x))
+    batch = jax.jit(jax.vmap(lambda w, x: w.distance(x), in_axes=(None, 0)))
+    for x, f in (
+        (mixed, one),
+        (no_edge, one),
+        (np.stack([mixed, no_edge]), batch),  # one member searches, the other need not
+    ):
+        x = jnp.asarray(x)
+        for w_fast, w_full in zip(fast, full):
+            d, n = (np.asarray(a) for a in f(w_fast, x))
+            d_ref, n_ref = (np.asarray(a) for a in f(w_full, x))
+            np.testing.assert_array_equal(d, d_ref)
+            finite = np.isfinite(d_ref)
+            np.testing.assert_array_equal(n[finite], n_ref[finite])
+            assert np.all(np.isfinite(n)) and np.allclose(np.linalg.norm(n, axis=-1), 1.0)
+
+
+def test_fast_walls_give_the_same_dem_trajectory():
+    """An unbatched DEM run with both wall versions: a carrier resting on the floor at
+    the pile site (39 mm; it is also the last particle, whose position fills the empty
+    slots of the wall lists), one falling in the riser and one thrown at the convex
+    edge from beyond the wall list's reach, so the tube wall skips the edge search
+    until it arrives. Positions, velocities, spins and forces agree bit for bit until the
+    carrier touches the edge, and to 1e-15 m (positions, edge distance) after."""
+    q, n_t, n_r = _edge_frame(0.7)
+    b = (n_t + n_r) / np.linalg.norm(n_t + n_r)
+    tangent = np.cross(n_t, n_r) / np.linalg.norm(np.cross(n_t, n_r))
+    config = DEMConfig(skin=5e-6, cohesion=False, interactions=())
+    probe = make_particles([[0.0, 0, 0]], R_CARRIER)
+    dt = Simulation(probe, walls=G.dem_walls(), config=config, max_speed=2.0).dt
+    n_steps = 3000
+    speed = 1.0
+    start = R_CARRIER + config.skin + 0.3 * n_steps * dt * speed * (b @ n_t)
+    x0 = [
+        q + start / (b @ n_t) * b,
+        [X_RISER, 0.5e-3, 12e-3],
+        [39e-3, 0.0, R_CARRIER - _rest_overlap()],
+    ]
+    v0 = [-speed * b + 0.5 * speed * tangent, [0.0, 0, 0], [0.0, 0, 0]]
+    particles = make_particles(x0, R_CARRIER, v=v0)
+
+    def run(walls):
+        sim = Simulation(particles, walls=walls, config=config, max_speed=2.0)
+
+        @jax.jit
+        def go(params, state):
+            def body(s, _):
+                s = verlet_step(params, sim.config, walls, rebuild_lists(walls, s), sim.dt)
+                p = s.particles
+                return s, (p.x, p.v, p.omega, s.force, walls[0].distance(p.x)[0][0])
+
+            return jax.lax.scan(body, state, None, length=n_steps)[1]
+
+        return [np.asarray(a) for a in go(sim.params, sim.init_state())]
+
+    fast, full = run(G.dem_walls()), run(G.dem_walls(fast=False))
+    d_tube = fast[4]
+    listed = d_tube < R_CARRIER + config.skin
+    assert not listed[0] and listed.any()  # the search was skipped, then needed
+    assert np.min(d_tube) < R_CARRIER  # ... and the carrier hit the edge
+    assert np.max(np.abs(fast[0][:, 2] - x0[2])) < 1e-13  # the floor carrier rests
+    # Bit for bit until the carrier touches the edge; after that the edge search, now
+    # compiled inside a cond branch, differs in the last bits of the Newton solve
+    # (~1e-18 m: XLA does not keep this solve bit-stable across fusion contexts), which
+    # the Hertz contact amplifies to ~1e-12 relative in forces and velocities.
+    touch = int(np.argmax(d_tube < R_CARRIER))
+    for a, b_ in zip(fast[:4], full[:4]):
+        np.testing.assert_array_equal(a[:touch], b_[:touch])
+        np.testing.assert_allclose(a, b_, rtol=0, atol=1e-9 * np.max(np.abs(b_)))
+    np.testing.assert_allclose(fast[0], full[0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(d_tube, full[4], rtol=0, atol=1e-15)
