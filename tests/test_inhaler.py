@@ -141,3 +141,52 @@ def test_print_config_round_trips(capsys):
     cfg = tomllib.loads(text)
     assert cfg["dose"]["factor"] == 10 and cfg["coupling"]["drag_law"] == "wen_yu"
     assert text == (EXAMPLES / "inhaler.toml").read_text()
+
+
+def _fake_run(folder, method, factor, df, fpf):
+    """A finished run's files as `jaxdpi inhaler` writes them (results + summary)."""
+    import json
+
+    from jaxdpi.io import inhaler_results
+
+    folder.mkdir()
+    n = 3
+    zeros = np.zeros(n)
+    toml = f'[dose]\nmethod = "{method}"\nfactor = {factor}\n'
+    inhaler_results.write_results(
+        folder / "inhaler.h5",
+        attrs={"config_toml": toml, "finished": True},
+        particles={
+            "pid": np.arange(n),
+            "species": np.array([0, 1, 1]),
+            "radius": np.array([RC, RA, RA]),
+            "primaries": np.array([1.0, factor, factor]),
+            "agglomerate": zeros,
+        },
+        exits={
+            "exit_time": zeros,
+            "exit_position": np.zeros((n, 3)),
+            "exit_detached": zeros.astype(bool),
+            "exit_fine": zeros.astype(bool),
+            "exit_members": zeros.astype(int),
+            "detach_time": np.full(n, np.inf),
+            "detach_x": np.full(n, np.nan),
+        },
+        series={"time": np.array([0.0])},
+        frames={"x": np.zeros((1, n, 3)), "time": np.array([0.0])},
+        summary={"df_exit": df, "fpf_exit": fpf},
+    )
+    (folder / "summary.json").write_text(json.dumps({"df_exit": df, "fpf_exit": fpf}))
+
+
+def test_compare_draws_the_fig6_chart_of_finished_runs(tmp_path, capsys):
+    _fake_run(tmp_path / "a", "full", 1, 0.42, 0.31)
+    _fake_run(tmp_path / "b", "representative", 10, 0.35, 0.30)
+    out = tmp_path / "cmp"
+    assert (
+        main(["inhaler", "--compare", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out)])
+        == 0
+    )
+    assert (out / "fig6_comparison.png").stat().st_size > 1000
+    assert "full N=1, representative N=10" in capsys.readouterr().out
+    assert main(["inhaler", "--compare", str(tmp_path / "none"), "--out", str(out)]) == 2

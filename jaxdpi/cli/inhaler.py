@@ -150,7 +150,37 @@ def add_parser(subparsers):
     p.add_argument("--out", default="inhaler_out", help="output directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar or per-output lines")
+    p.add_argument(
+        "--compare",
+        nargs="+",
+        metavar="RUN_DIR",
+        help="no run: draw the Fig. 6-style FPF/DF chart of finished runs into --out",
+    )
     return p
+
+
+def compare(run_dirs, out) -> int:
+    """Fig. 6a-style chart of the finished runs in ``run_dirs`` (their summary.json)."""
+    import tomllib
+
+    from jaxdpi.io import inhaler_results
+    from jaxdpi.plot_inhaler import comparison_figure
+
+    labels, summaries = [], []
+    for d in run_dirs:
+        path = os.path.join(d, "summary.json")
+        if not os.path.exists(path):
+            raise ValueError(f"--compare: {d!r} holds no finished run (no summary.json)")
+        with open(path) as f:
+            summaries.append(json.load(f))
+        res = inhaler_results.read_results(os.path.join(d, "inhaler.h5"))
+        dose = tomllib.loads(str(res["attrs"]["config_toml"]))["dose"]
+        factor = 1 if dose["method"] == "full" else dose["factor"]
+        labels.append(f"{dose['method']} N={factor}")
+    os.makedirs(out, exist_ok=True)
+    comparison_figure(labels, summaries, os.path.join(out, "fig6_comparison.png"))
+    print(f"[inhaler] {os.path.join(out, 'fig6_comparison.png')}: {', '.join(labels)}")
+    return 0
 
 
 FLAG_KEYS = {
@@ -327,6 +357,8 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     from jaxdpi.runner.dem import list_sizes, with_list_sizes
     from jaxdpi.scenarios import inhaler as inh
 
+    if getattr(args, "compare", None):
+        return compare(args.compare, args.out)
     cfg = resolve_settings(args)
     if args.print_config:
         sys.stdout.write(config.to_toml(cfg, schema(), title="jaxdpi inhaler settings (TOML)"))
