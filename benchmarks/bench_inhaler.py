@@ -82,7 +82,10 @@ def _parse(argv):
     ap.add_argument("--save-pile", default=None, help="write the pile built here to this npz")
     ap.add_argument("--repeats", type=int, default=5, help="timed calls per piece (median)")
     ap.add_argument(
-        "--block-steps", type=int, default=400, help="DEM steps of the timed (short) block"
+        "--block-steps",
+        type=int,
+        default=None,
+        help="DEM steps of the timed block (default: K, the run's own block)",
     )
     ap.add_argument("--skip-paper", action="store_true", help="only part 1")
     ap.add_argument("--skip-default", action="store_true", help="only part 2")
@@ -98,11 +101,17 @@ def _parse(argv):
     ap.add_argument(
         "--paper-spacing", type=float, default=0.2e-3, help="gas cell size of the paper case [m]"
     )
+    ap.add_argument(
+        "--paper-gas-step-s",
+        type=float,
+        default=None,
+        help="use this cfd.step cost [s] on the paper grid instead of timing it",
+    )
     ap.add_argument("--quick", action="store_true", help="short smoke run")
     args = ap.parse_args(argv)
     if args.quick:
         args.repeats = min(args.repeats, 2)
-        args.block_steps = min(args.block_steps, 50)
+        args.block_steps = min(args.block_steps or 50, 50)
         args.paper_steps = min(args.paper_steps, 20)
         args.paper_sizes = "300,1000"
         args.paper_spacing = max(args.paper_spacing, 0.5e-3)
@@ -184,14 +193,20 @@ def prepare_pieces(setup, rec, state: inh.InhalerState, block_steps, whole=True)
 def interleaved(cases: dict, repeats: int) -> dict:
     """Every case timed once per round, ``repeats`` rounds (the load of a shared machine
     spreads over all cases alike); ``name -> median seconds per unit`` (a call divided
-    by the steps it stands for) and the samples."""
+    by the steps it stands for) and ``name -> [(wall, process CPU) per unit]``."""
     samples = {k: [] for k in cases}
     for _ in range(repeats):
         for name, (fn, a, units) in cases.items():
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             jax.block_until_ready(fn(*a))
-            samples[name].append((time.perf_counter() - t) / units)
-    return {k: statistics.median(v) for k, v in samples.items()}, samples
+            samples[name].append(
+                ((time.perf_counter() - t) / units, (time.process_time() - c) / units)
+            )
+    return {k: statistics.median(w for w, _ in v) for k, v in samples.items()}, samples
+
+
+def cpu_median(samples, name):
+    return statistics.median(c for _, c in samples[name])
 
 
 # --- part 1: the default case -----------------------------------------------------
@@ -252,6 +267,7 @@ def default_case(args, say):
     dem0 = sim.init_state()
     n = int(particles.x.shape[0])
     k = int(s0.config.substeps)
+    args.block_steps = min(args.block_steps or k, k)
     gas_dt = float(s0.gas.dt)
     species = np.asarray(particles.species)
     say(
@@ -269,7 +285,7 @@ def default_case(args, say):
             cases[f"{mode}/{name}"] = case
     say(f"compiled; timing {len(cases)} pieces interleaved, {args.repeats} rounds")
     med, samples = interleaved(cases, args.repeats)
-    spread = {k: (min(v), max(v)) for k, v in samples.items()}
+    spread = {name: (min(w for w, _ in v), max(w for w, _ in v)) for name, v in samples.items()}
     res = {}
     for mode in setups:
         per_step = med[f"{mode}/block"]
@@ -278,12 +294,18 @@ def default_case(args, say):
         total = short_total + (k - args.block_steps) * per_step
         gas_s, coup_s = med[f"{mode}/gas"], med[f"{mode}/coupling"]
         res[mode] = {"block": block, "gas": gas_s, "coupling": coup_s, "total": total}
+        res[mode]["cpu"] = {
+            p: cpu_median(samples, f"{mode}/{p}") for p in ("block", "gas", "coupling", "total")
+        }
+        res[mode]["cpu"]["block"] *= k  # per DEM step -> per block
+        res[mode]["cpu"]["total"] += (k - args.block_steps) * res[mode]["cpu"]["block"] / k
         check = (per_step * args.block_steps + gas_s + coup_s) / short_total
         say(
             f"[{mode}] per coupling step: DEM block {block:.4g} s ({per_step * 1e3:.4g} ms/DEM "
             f"step, runs {spread[mode + '/block'][0] * 1e3:.3g}-{spread[mode + '/block'][1] * 1e3:.3g}),"
             f" gas {gas_s:.4g} s, coupling {coup_s:.4g} s, total {total:.4g} s; at the short "
-            f"block (dem+gas+coupling)/total = {check:.3f}"
+            f"block (dem+gas+coupling)/total = {check:.3f}; process CPU s per call (median): "
+            + ", ".join(f"{p} {v:.4g}" for p, v in res[mode]["cpu"].items())
         )
     held, sub = res["held"], res["substep"]
     per_ms = 1e-3 / gas_dt  # coupling steps per simulated ms
@@ -305,6 +327,11 @@ def default_case(args, say):
         out[f"default_{mode}_dem_particle_steps_per_s"] = n * k / r["block"]
         out[f"coupling_fraction_{mode}"] = coupling / held["block"]
     out["substep_drag_over_dem_step"] = drag_in_block / held["block"]
+    # The same shares from process CPU time (less disturbed by other processes' load).
+    hc, sc = held["cpu"], sub["cpu"]
+    drag_cpu = max(sc["block"] - hc["block"], 0.0)
+    out["coupling_fraction_held_cpu_time"] = hc["coupling"] / hc["block"]
+    out["coupling_fraction_substep_cpu_time"] = (sc["coupling"] + drag_cpu) / hc["block"]
     out["coupling_fraction"] = out[f"coupling_fraction_{cfg['coupling']['drag_mode']}"]
     return out
 
@@ -396,7 +423,7 @@ def paper_case(args, say):
     gas = eqx.tree_at(lambda g: g.dt, gas, jnp.asarray(PAPER_DT_CFD))
     sizes = sorted(int(float(s)) for s in args.paper_sizes.split(","))
     out = {}
-    gas_step_s = None
+    gas_step_s = args.paper_gas_step_s
     for factor in [int(f) for f in args.paper_factors.split(",")]:
         dose = DoseSpec(
             dose_mg=3.5,
