@@ -107,13 +107,18 @@ def _parse(argv):
         default=None,
         help="use this cfd.step cost [s] on the paper grid instead of timing it",
     )
-    ap.add_argument("--quick", action="store_true", help="short smoke run")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="short smoke run (short blocks, 2 repeats, N = 10 at 300 and 1000 particles, 0.5 mm paper grid)",
+    )
     args = ap.parse_args(argv)
     if args.quick:
         args.repeats = min(args.repeats, 2)
         args.block_steps = min(args.block_steps or 50, 50)
         args.paper_steps = min(args.paper_steps, 20)
         args.paper_sizes = "300,1000"
+        args.paper_factors = "10"
         args.paper_spacing = max(args.paper_spacing, 0.5e-3)
         if args.settle_time is None:
             args.settle_time = 2e-5
@@ -147,9 +152,7 @@ def _coupling_part(setup, rec, st: inh.InhalerState, dem, last_fluid, delivered)
     # The gas after the step is the one the particles are forced by; its cost is not
     # ours, so the pre-step gas (same shapes) stands in for it.
     drag_force, press = cstep.particle_fluid_force(setup, c.gas, dem.particles, ex)
-    nxt = cstep._next_block(
-        setup, dem, c.gas, c.primaries, last_fluid, drag_force, press, c.n + 1
-    )
+    nxt = cstep._next_block(setup, dem, c.gas, c.primaries, last_fluid, drag_force, press, c.n + 1)
     out = inh.record(eqx.tree_at(lambda s: s.coupled, st, nxt), rec)
     return out, ex.forcing
 
@@ -261,7 +264,11 @@ def default_case(args, say):
     }
     s0 = setups["held"]
     sim = Simulation(
-        particles, dem_params, walls=walls, config=dem_config, dt=float(s0.dt_dem),
+        particles,
+        dem_params,
+        walls=walls,
+        config=dem_config,
+        dt=float(s0.dt_dem),
         overlap_tolerance=0.05,
     )
     dem0 = sim.init_state()
@@ -389,9 +396,7 @@ def synthetic_pile(dose, n_agglomerates, geom, gap=0.5e-6):
     x = np.concatenate([np.vstack([p, p + shell]) for p in pts])
     per = 1 + n_api
     radius = np.tile(np.r_[big, np.full(n_api, small)], n_agglomerates)
-    species = np.tile(np.r_[mat.CARRIER, np.full(n_api, mat.API)], n_agglomerates).astype(
-        np.int32
-    )
+    species = np.tile(np.r_[mat.CARRIER, np.full(n_api, mat.API)], n_agglomerates).astype(np.int32)
     density = np.where(species == mat.CARRIER, dose.density_carrier, dose.density_api)
     weight = np.where(species == mat.API, dose.api_weight, 1.0)
     particles = make_particles(x, radius, density, species=species, weight=weight)
@@ -442,11 +447,13 @@ def paper_case(args, say):
             particles, primaries, cone = synthetic_pile(dose, n_agg, geom)
             p_soft = params["E1e7"]
             dts = {k: advise(particles, p, 1.0)["recommended_dt"] for k, p in params.items()}
-            setup = inh.build_setup(
-                gas, p_soft, dem_config, walls, dts["E1e7"], drag_mode="held"
-            )
+            setup = inh.build_setup(gas, p_soft, dem_config, walls, dts["E1e7"], drag_mode="held")
             sim = Simulation(
-                particles, p_soft, walls=walls, config=dem_config, dt=float(setup.dt_dem),
+                particles,
+                p_soft,
+                walls=walls,
+                config=dem_config,
+                dt=float(setup.dt_dem),
                 overlap_tolerance=0.05,
             )
             t0 = time.perf_counter()
@@ -483,14 +490,19 @@ def paper_case(args, say):
             out[f"paper_N{factor}_pps_at_{n}"] = n / t["block"]
         # Power law through the two largest sizes (one size: linear in N).
         if len(meas) >= 2:
-            (n1, t1, c1), (n2, t2, c2) = meas[-2], meas[-1]
+            (n1, t1, _), (n2, t2, c2) = meas[-2], meas[-1]
             b = math.log(t2 / t1) / math.log(n2 / n1)
         else:
             (n2, t2, c2), b = meas[-1], 1.0
+        # Never below linear: small piles are overhead-bound (their cost per particle
+        # step falls with size), which says nothing about larger ones.
+        b = max(b, 1.0)
         t_case = t2 * (n_case / n2) ** b
         c_case = c2 * n_case / n2
         gas_steps = PAPER_TIME / PAPER_DT_CFD
         extrap = "measured" if n2 == n_case else f"extrapolated from {n2} particles"
+        if args.quick:
+            extrap += "; SMOKE RUN, tiny piles: not a projection"
         for name in STIFFNESS:
             steps = PAPER_TIME / dts[name]
             hours = (steps * t_case + gas_steps * (gas_step_s + c_case)) / 3600.0
