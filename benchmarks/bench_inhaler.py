@@ -14,13 +14,13 @@ median over ``--repeats``):
                 block (``_next_block``) + the in-loop bookkeeping ``inhaler.record``;
 * ``total``     ``inhaler.step`` (the three together).
 
-K (DEM steps per gas step) is what the run uses: ceil(Δt_CFD / Δt_DEM,advisor), tens of
-thousands on the default 0.5 mm grid. A K-step block of that length takes minutes, so
-the block is timed over ``--block-steps`` DEM steps (same Δt_DEM; only the number of
-scan iterations differs) and scaled by K / block-steps: the block is a ``lax.scan`` of
-identical steps, its cost is linear in K. ``total`` is timed the same way (a step with
-the short block) and projected as total(short) + (K − short) × (DEM cost per step); the
-ratio (dem + gas + coupling) / total at the short block checks the split. In ``substep``
+K (DEM steps per gas step) is what the run uses: ceil(Δt_CFD / Δt_DEM,advisor), 1026
+for the defaults (Δt_CFD is set by the run's top inlet speed, so a short ``end_time``
+gives a far longer K). The block is timed at K DEM steps by default; ``--block-steps``
+times a shorter block (same Δt_DEM, fewer scan iterations) and scales it by
+K / block-steps (a ``lax.scan`` of identical steps is linear in K). ``total`` is then a
+step with the short block, projected as total(short) + (K − short) × (DEM cost per
+step). The ratio (dem + gas + coupling) / total checks the split. In ``substep``
 drag mode the per-DEM-step drag evaluation is inside the block: it is measured as
 block(substep) − block(held) and counted as coupling.
 
