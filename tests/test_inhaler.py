@@ -190,3 +190,13 @@ def test_compare_draws_the_fig6_chart_of_finished_runs(tmp_path, capsys):
     assert (out / "fig6_comparison.png").stat().st_size > 1000
     assert "full N=1, representative N=10" in capsys.readouterr().out
     assert main(["inhaler", "--compare", str(tmp_path / "none"), "--out", str(out)]) == 2
+
+
+def test_summary_json_is_strict():
+    import json
+
+    safe = inh_cli._json_safe({"df_exit": float("nan"), "b": {"x": float("inf"), "y": 1.5}})
+    assert json.loads(json.dumps(safe, allow_nan=False)) == {
+        "df_exit": None,
+        "b": {"x": None, "y": 1.5},
+    }

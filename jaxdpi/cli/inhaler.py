@@ -263,6 +263,15 @@ def _gas(cfg):
     )
 
 
+def _json_safe(x):
+    """``x`` with NaN/inf floats as None (strict JSON: e.g. DF of what left, when nothing has)."""
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
 def _settings_json(cfg) -> dict:
     return json.loads(json.dumps(cfg))
 
@@ -628,7 +637,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     }
     tmp = os.path.join(args.out, ".summary.json.tmp")
     with open(tmp, "w") as f:
-        json.dump(summary, f, indent=2)
+        json.dump(_json_safe(summary), f, indent=2, allow_nan=False)
     os.replace(tmp, os.path.join(args.out, "summary.json"))
     from jaxdpi.plot_inhaler import exit_figure
 
