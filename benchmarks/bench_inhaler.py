@@ -249,17 +249,7 @@ def default_case(args, say):
     dem_dt = advise(particles, dem_params, 1.0)["recommended_dt"]
     rec = inh.Recorder(outlet_x=geom.outlet_x, exit_x=geom.dem_exit_x, cutoff=cfg["run"]["cutoff"])
     setups = {
-        mode: inh.build_setup(
-            gas,
-            dem_params,
-            dem_config,
-            walls,
-            dem_dt,
-            eps_min=cfg["coupling"]["eps_min"],
-            drag_law=cfg["coupling"]["drag_law"],
-            drag_mode=mode,
-            pressure_force=cfg["coupling"]["pressure_force"],
-        )
+        mode: cli.coupled_setup(cfg, gas, dem_params, dem_config, walls, dem_dt, mode)
         for mode in ("held", "substep")
     }
     s0 = setups["held"]

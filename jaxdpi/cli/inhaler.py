@@ -272,6 +272,24 @@ def _json_safe(x):
     return x
 
 
+def coupled_setup(cfg, gas, dem_params, dem_config, walls, dem_dt, drag_mode=None):
+    """The coupled set-up of a resolved config (``drag_mode`` overrides the config's)."""
+    from jaxdpi.scenarios import inhaler as inh
+
+    c = cfg["coupling"]
+    return inh.build_setup(
+        gas,
+        dem_params,
+        dem_config,
+        walls,
+        dem_dt,
+        eps_min=c["eps_min"],
+        drag_law=c["drag_law"],
+        drag_mode=drag_mode or c["drag_mode"],
+        pressure_force=c["pressure_force"],
+    )
+
+
 def _settings_json(cfg) -> dict:
     return json.loads(json.dumps(cfg))
 
@@ -424,17 +442,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
 
         fig7({f"{dose.method}, N = {dose.factor}": pile}, os.path.join(args.out, "fig7_pile.png"))
     dem_dt = cfg["coupling"]["dem_dt"] or advise(particles, dem_params, 1.0)["recommended_dt"]
-    setup = inh.build_setup(
-        gas,
-        dem_params,
-        dem_config,
-        walls,
-        dem_dt,
-        eps_min=cfg["coupling"]["eps_min"],
-        drag_law=cfg["coupling"]["drag_law"],
-        drag_mode=cfg["coupling"]["drag_mode"],
-        pressure_force=cfg["coupling"]["pressure_force"],
-    )
+    setup = coupled_setup(cfg, gas, dem_params, dem_config, walls, dem_dt)
     sim = Simulation(
         particles,
         dem_params,
