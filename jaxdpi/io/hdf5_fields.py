@@ -9,11 +9,10 @@ the same directory and renamed, so a reader never sees a partial snapshot.
 
 from __future__ import annotations
 
-import os
-import tempfile
-
 import h5py
 import numpy as np
+
+from jaxdpi.io.atomic import atomic_h5
 
 
 def to_file_order(a):
@@ -24,24 +23,16 @@ def to_file_order(a):
 
 def write_snapshot(path, fields: dict, *, time: float, spacing: float, origin, shape) -> None:
     """Atomically write ``fields`` (name → (nx, ny, nz) or (nx, ny, nz, 3) array)."""
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(suffix=".h5.tmp", dir=directory)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["time"] = float(time)
-            f.attrs["spacing"] = float(spacing)
-            f.attrs["origin"] = np.asarray(origin, dtype=float)
-            f.attrs["shape"] = np.asarray(shape, dtype=int)
-            for name, value in fields.items():
-                f.create_dataset(name, data=to_file_order(value), compression="gzip")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+
+    def write(f):
+        f.attrs["time"] = float(time)
+        f.attrs["spacing"] = float(spacing)
+        f.attrs["origin"] = np.asarray(origin, dtype=float)
+        f.attrs["shape"] = np.asarray(shape, dtype=int)
+        for name, value in fields.items():
+            f.create_dataset(name, data=to_file_order(value), compression="gzip")
+
+    atomic_h5(path, write, copy=False)
 
 
 def read_snapshot(path) -> dict:

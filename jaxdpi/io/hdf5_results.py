@@ -33,12 +33,13 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import os
-import shutil
 import tempfile
 from pathlib import Path
 
 import h5py
 import numpy as np
+
+from jaxdpi.io.atomic import atomic_h5
 
 SCHEMA = "jaxdpi.microscale/1"
 
@@ -88,23 +89,7 @@ class ResultsFile:
 
     # ------------------------------------------------------------------ writing
     def _atomic(self, write, copy=True):
-        fd, tmp = tempfile.mkstemp(
-            dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp"
-        )
-        os.close(fd)
-        try:
-            if copy and self.path.exists():
-                shutil.copyfile(self.path, tmp)
-                mode = "a"
-            else:
-                mode = "w"
-            with h5py.File(tmp, mode) as f:
-                write(f)
-            os.replace(tmp, self.path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-            raise
+        atomic_h5(self.path, write, copy=copy)
 
     def _write_header(self, f, params):
         from jaxdpi import __version__

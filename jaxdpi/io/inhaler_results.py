@@ -24,11 +24,10 @@ dimensions):
 
 from __future__ import annotations
 
-import os
-import tempfile
-
 import h5py
 import numpy as np
+
+from jaxdpi.io.atomic import atomic_h5
 
 
 def _dataset(group, name, data, units, axes):
@@ -67,37 +66,29 @@ def write_results(
     path, *, attrs: dict, particles: dict, exits: dict, series: dict, frames: dict, summary: dict
 ):
     """Write the whole results file to a temporary name and rename it (atomic)."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(suffix=".h5.tmp", dir=folder)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            for k, v in attrs.items():
-                f.attrs[k] = v
-            g = f.create_group("particles")
-            for k, (u, a) in PARTICLE_FIELDS.items():
-                _dataset(g, k, particles[k], u, a)
-            g = f.create_group("exits")
-            for k, (u, a) in EXIT_FIELDS.items():
-                _dataset(g, k, exits[k], u, a)
-            g = f.create_group("timeseries")
-            for k, v in series.items():
-                _dataset(g, k, v, SERIES_UNITS.get(k, "fraction of API primaries"), "output")
-            g = f.create_group("frames")
-            _dataset(g, "x", frames["x"], "m", "frame, particle, xyz")
-            _dataset(g, "time", frames["time"], "s", "frame")
-            _dataset(g, "radius", particles["radius"], "m", "particle")
-            _dataset(g, "species", np.asarray(particles["species"], np.int32), "-", "particle")
-            g = f.create_group("summary")
-            for k, v in summary.items():
-                g.attrs[k] = v
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+
+    def write(f):
+        for k, v in attrs.items():
+            f.attrs[k] = v
+        g = f.create_group("particles")
+        for k, (u, a) in PARTICLE_FIELDS.items():
+            _dataset(g, k, particles[k], u, a)
+        g = f.create_group("exits")
+        for k, (u, a) in EXIT_FIELDS.items():
+            _dataset(g, k, exits[k], u, a)
+        g = f.create_group("timeseries")
+        for k, v in series.items():
+            _dataset(g, k, v, SERIES_UNITS.get(k, "fraction of API primaries"), "output")
+        g = f.create_group("frames")
+        _dataset(g, "x", frames["x"], "m", "frame, particle, xyz")
+        _dataset(g, "time", frames["time"], "s", "frame")
+        _dataset(g, "radius", particles["radius"], "m", "particle")
+        _dataset(g, "species", np.asarray(particles["species"], np.int32), "-", "particle")
+        g = f.create_group("summary")
+        for k, v in summary.items():
+            g.attrs[k] = v
+
+    atomic_h5(path, write, copy=False)
 
 
 def read_results(path) -> dict:

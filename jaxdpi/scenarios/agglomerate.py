@@ -130,7 +130,7 @@ def api_count(
 ) -> int:
     """API primaries per carrier for an API mass fraction m_API / (m_API + m_carrier).
 
-    0.045 gives 129 for 5 um API on a 70 um carrier (paper: "around 130") and 2021 for
+    0.045 gives 129 for 5 um API on a 70 um carrier (paper: "around 130") and 2020 for
     2 um API ("around 2000").
     """
     if not 0 < mass_fraction < 1:

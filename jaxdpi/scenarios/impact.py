@@ -383,6 +383,60 @@ def run_impacts(
                 members.append(pair_impact_particles(spec, imp, api_a[k], api_b[k], v))
             seed_idx.append(k)
             speed_val.append(v)
+    r = run_impact_members(
+        spec,
+        imp,
+        members,
+        speed_val,
+        broadcast_params(params, len(members)),
+        progress=progress,
+        keep_positions=keep_positions,
+        label=label,
+    )
+    return r._replace(seed=np.asarray(seed_idx))
+
+
+def run_impact_members(
+    spec: AgglomerateSpec,
+    imp: ImpactSpec,
+    members,
+    speeds,
+    params_batch: DEMParams,
+    progress=False,
+    keep_positions=False,
+    label=None,
+    mesh=None,
+) -> ImpactResult:
+    """Run a batch of impact systems of one layout in one compiled batched call.
+
+    The batch may mix anything that keeps the array shapes: API configurations, impact
+    speeds, per-member parameters (Hamaker constant, s_min, ...) and particle masses
+    (densities). :func:`run_impacts` builds such a batch over seeds x speeds; the
+    parameter sweeps (:mod:`jaxdpi.sweep`) build it over their points.
+
+    Args:
+        spec: AgglomerateSpec giving the layout (sizes, counts, weights); the members'
+            own masses are used. imp: ImpactSpec.
+        members: list of B :class:`Particles` (from :func:`wall_impact_particles` or
+            :func:`pair_impact_particles`).
+        speeds: (B,) their normal impact speeds (m/s).
+        params_batch: DEMParams with a leading axis B (gravity is removed here).
+        mesh: optional ``jax.sharding.Mesh`` with one axis ``"batch"``: the batch axis
+            is sharded over its devices (see :mod:`jaxdpi.runner.shard`; B is padded to
+            a multiple of the device count and the padding dropped from the result).
+
+    Returns:
+        :class:`ImpactResult` with B members (``seed`` = member index).
+    """
+    from jaxdpi.runner import shard
+
+    speeds = check_speeds(speeds)
+    b = len(members)
+    if speeds.shape != (b,):
+        raise ValueError(f"speeds must have one entry per member ({b}), got {speeds.shape}")
+    params_batch = eqx.tree_at(
+        lambda p: p.gravity, params_batch, jnp.zeros_like(jnp.asarray(params_batch.gravity))
+    )
     v_rel = (
         float(np.max(speeds))
         * (2.0 if imp.target == "agglomerate" else 1.0)
@@ -399,12 +453,15 @@ def run_impacts(
         imp.rolling_model,
         bool(imp.scale_rolling),
         bool(imp.api_api),
-        _stiffness_key(params),
+        _stiffness_key(unstack_params(params_batch, 0)),
     )
-    check_time_step(imp.dt, members[0], params, max_speed)
-    b = len(members)
-    pb = broadcast_params(params, b)
+    for k in _distinct_members(members, params_batch):
+        check_time_step(imp.dt, members[k], unstack_params(params_batch, k), max_speed)
+    n_pad = shard.padding(b, mesh)
+    members = list(members) + [members[0]] * n_pad
+    pb = shard.pad_tree(params_batch, n_pad)
     st = _batch.init_batch(sim, members, pb)
+    st, pb = shard.put_batch((st, pb), mesh)
     observe = _observe_fn(spec, imp)
     check_steps = max(1, int(round(imp.check_every / imp.dt)))
     max_steps = int(np.ceil(imp.max_time / imp.dt))
@@ -422,7 +479,9 @@ def run_impacts(
                 st = eqx.tree_at(
                     lambda s: s.particles.active, st, st.particles.active & ~jnp.asarray(escaped)
                 )
-            t = np.asarray(st.time)
+            # the padding members (copies of member 0) are dropped from the bookkeeping
+            df, fpf, sizes, ncl, apart = (a[:b] for a in (df, fpf, sizes, ncl, apart))
+            t = np.asarray(st.time)[:b]
             same = np.zeros(b, bool) if prev is None else (df == prev[0])
             if imp.settle_on_fpf and prev is not None:
                 same = same & (fpf == prev[1])
@@ -444,9 +503,31 @@ def run_impacts(
         settled=settled,
         t_settled=np.where(settled, t_settled, np.nan),
         t_end=t,
-        steps=np.asarray(st.step),
-        seed=np.asarray(seed_idx),
-        speed=np.asarray(speed_val),
-        final_x=np.asarray(st.particles.x) if keep_positions else None,
-        final_v=np.asarray(st.particles.v) if keep_positions else None,
+        steps=np.asarray(st.step)[:b],
+        seed=np.arange(b),
+        speed=speeds,
+        final_x=np.asarray(st.particles.x)[:b] if keep_positions else None,
+        final_v=np.asarray(st.particles.v)[:b] if keep_positions else None,
     )
+
+
+def unstack_params(params_batch: DEMParams, k: int) -> DEMParams:
+    """Member ``k`` of a batched DEMParams."""
+    return jax.tree_util.tree_map(lambda a: a[k], params_batch)
+
+
+def _distinct_members(members, params_batch) -> list[int]:
+    """Indices of the members with distinct (masses, stiffness, restitution) for the
+    time-step check (a batch usually repeats a few of them many times)."""
+    seen, out = set(), []
+    for k, m in enumerate(members):
+        p = unstack_params(params_batch, k)
+        key = (
+            np.asarray(m.mass).tobytes(),
+            np.asarray(p.young).tobytes(),
+            np.asarray(p.restitution).tobytes(),
+        )
+        if key not in seen:
+            seen.add(key)
+            out.append(k)
+    return out

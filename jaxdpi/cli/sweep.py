@@ -1,0 +1,178 @@
+"""``jaxdpi sweep``: batched parameter sweeps (Hamaker constant, API size and density,
+s_min, impact speed, N, seed) on the microscale impact problem.
+
+The configuration (TOML) is checked against :func:`schema` before the output folder is
+created; ``--print-config`` prints every key with its unit and range;
+``examples/sweep_hamaker.toml`` and ``examples/sweep_table6.toml`` are sweeps to start
+from. Results go to OUT/sweep.h5 (:mod:`jaxdpi.io.sweep_results`, resumable point by
+point), the seed-averaged table to OUT/summary.txt and stdout, and one figure per pair
+of swept axes to OUT/sweep_<a>_by_<b>.png (DF and FPF against axis a, one line per
+value of b).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from jaxdpi.cli.config import Key, Schema
+
+# The built-in sweep: a Hamaker scan of coarse (N = 13, 10 simulated API) wall impacts;
+# about 2-4 min on a 2-core CPU.
+DEFAULT = {
+    "sweep": {"problem": "microscale", "test": "wall_90", "factor": 13},
+    "grid": {"hamaker": [1e-20, 3e-20, 1e-19, 3e-19], "speed": [0.5, 1.0], "seed": [0, 1]},
+    "impact": {"min_after_contact": 60e-6, "max_time": 150e-6},
+}
+
+
+def schema() -> Schema:
+    """The sweep schema: [sweep], [grid], [list], [output] and the microscale problem's
+    [agglomerate], [params], [impact], [formation] (its base configuration)."""
+    from jaxdpi.cli import microscale
+    from jaxdpi.scenarios.microscale import TEST_TYPES
+    from jaxdpi.sweep import AXES, PROBLEMS
+
+    base = microscale.schema()
+    axis_keys = {}
+    for name, axis in AXES.items():
+        t = list[int] if axis.integer else list[float]
+        bounds = {"gt": 0} if not axis.integer else ({"ge": 1} if name == "factor" else {"ge": 0})
+        axis_keys[name] = Key(None, t | None, axis.unit, axis.help, **bounds)
+    rows = dict(axis_keys)
+    rows["label"] = Key(None, list[str] | None, "", "a name per row (e.g. Table 6 group)")
+    return {
+        "sweep": {
+            "problem": Key(
+                "microscale", str, "", "the problem swept", choices=tuple(sorted(PROBLEMS))
+            ),
+            "test": Key(
+                "wall_90", str, "", "microscale impact test type", choices=tuple(TEST_TYPES)
+            ),
+            "speed": Key(1.0, float, "m/s", "base normal impact speed", gt=0),
+            "factor": Key(1, int, "", "base coarsening factor N", ge=1),
+            "seed": Key(0, int, "", "base formation seed", ge=0),
+            "mass_fraction": Key(
+                None,
+                float | None,
+                "",
+                "API count per carrier from this API mass fraction (paper Table 6: 0.045); "
+                "unset: agglomerate.n_api",
+                gt=0,
+                lt=1,
+            ),
+            "representatives": Key(
+                None,
+                int | None,
+                "",
+                "simulated API per carrier (N = API count / this; instead of a factor axis)",
+                ge=1,
+            ),
+        },
+        "grid": axis_keys,
+        "list": rows,
+        "agglomerate": base["agglomerate"],
+        "params": base["params"],
+        "impact": base["impact"],
+        "formation": base["formation"],
+        "output": {"figures": Key(True, bool, "", "write one figure per pair of swept axes")},
+    }
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser(
+        "sweep",
+        help="batched parameter sweep (Hamaker, API size/density, s_min, speed, N, seed)",
+        description=(
+            "Run a grid or list of parameter points of the microscale impact problem. Points "
+            "that share array shapes run as one compiled batched call, sharded over every "
+            "local device; results go to OUT/sweep.h5 (resumable point by point), a "
+            "seed-averaged table to OUT/summary.txt and figures to OUT/sweep_*.png. The "
+            "built-in sweep (4 Hamaker constants x 2 speeds x 2 seeds, N = 13) takes a few "
+            "minutes on a 2-core CPU."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Configuration: sections [sweep] [grid] [list] [agglomerate] [params] [impact] "
+        "[formation] [output]; `jaxdpi sweep --print-config` prints every key with its unit "
+        "and range. Multi-process: see the README (jax.distributed).",
+    )
+    p.add_argument("--config", metavar="FILE.toml", help="TOML sweep (overrides the built-in)")
+    p.add_argument(
+        "--print-config", action="store_true", help="print the resolved configuration and exit"
+    )
+    p.add_argument(
+        "--out", metavar="DIR", default="sweep_out", help="output folder (default: %(default)s)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
+    p.add_argument("--no-plot", action="store_true", help="do not write figures")
+    return p
+
+
+def resolve_config(path=None) -> dict:
+    """Schema defaults, the built-in sweep, then the TOML file (ConfigError names the key).
+
+    A [grid] or [list] in the file replaces the built-in one (a sweep's axes are one
+    thing, not a merge of two)."""
+    from jaxdpi.cli import config
+
+    user = {} if path is None else config.read_toml(path)
+    base = {k: dict(v) for k, v in DEFAULT.items()}
+    if "grid" in user or "list" in user:
+        base.pop("grid", None)
+    return config.resolve(user, schema(), base, source=str(path) if path else "defaults")
+
+
+def main(args) -> int:
+    from jaxdpi import sweep
+    from jaxdpi.cli import config
+    from jaxdpi.io.hdf5_results import check_writable
+    from jaxdpi.io.sweep_results import SweepFile, read_sweep
+    from jaxdpi.runner.shard import local_mesh
+
+    t0 = time.perf_counter()
+    cfg = resolve_config(args.config)
+    if args.print_config:
+        title = "jaxdpi sweep configuration (TOML). Every key is optional."
+        sys.stdout.write(config.to_toml(cfg, schema(), title=title))
+        return 0
+    plan = sweep.plan(cfg)  # validates every point before anything is written
+    quiet = args.quiet
+    log = (lambda m: None) if quiet else (lambda m: print(m, file=sys.stderr))
+    out = check_writable(args.out)
+    text = config.to_toml(cfg, schema(), comments=False)
+    store = SweepFile(out / "sweep.h5", text, cfg["sweep"]["problem"], plan.points, plan.swept)
+    mesh = local_mesh()
+    log(
+        f"sweep: {len(plan.points)} points in {len(plan.groups)} batched group(s), "
+        f"{1 if mesh is None else mesh.devices.size} device(s); results {out / 'sweep.h5'}"
+    )
+    info = sweep.run(cfg, store, mesh=mesh, progress=not (args.no_progress or quiet), log=log)
+    data = read_sweep(out / "sweep.h5")
+    axes = (["label"] if plan.labels else []) + [a for a in plan.swept]
+    rows = sweep.table(data["points"], data["results"], axes or ["hamaker"])
+    table = sweep.table_text(rows, axes or ["hamaker"])
+    _write_text(out / "summary.txt", table + "\n")
+    print(table)
+    if cfg["output"]["figures"] and not args.no_plot:
+        from jaxdpi import plot_sweep
+
+        for path in plot_sweep.pair_figures(data, out):
+            print(f"figure: {path}")
+    print(
+        f"results: {out / 'sweep.h5'}  ran {len(info['ran'])}, skipped {len(info['skipped'])} "
+        f"points; total {time.perf_counter() - t0:.1f} s (compile included)"
+    )
+    return 0
+
+
+def _write_text(path, text: str) -> None:
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)

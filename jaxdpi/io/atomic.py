@@ -1,0 +1,41 @@
+"""Atomic HDF5 writes: change a temporary copy, then ``os.replace`` it over the file.
+
+An interrupted write (Ctrl-C, a full disk, a crash) leaves either the old file or the
+new one, never a half-written file. Used by every results file that is appended to as
+a run goes (:mod:`jaxdpi.io.hdf5_results`, :mod:`jaxdpi.io.sweep_results`).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import h5py
+
+
+def atomic_h5(path, write, copy: bool = True) -> None:
+    """Apply ``write(h5py.File)`` to ``path`` atomically.
+
+    Args:
+        path: the HDF5 file. write: callable taking the open file.
+        copy: start from a copy of the existing file (append); False starts empty.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        if copy and path.exists():
+            shutil.copyfile(path, tmp)
+            mode = "a"
+        else:
+            mode = "w"
+        with h5py.File(tmp, mode) as f:
+            write(f)
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are for sharing
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise

@@ -1,0 +1,555 @@
+"""Parameter sweeps: points, grouping by array shape, batched runs, the collapse abscissa.
+
+A sweep is a base configuration of one *problem* plus swept *axes* (:data:`AXES`):
+
+* ``[grid]``: axes crossed with each other (a Cartesian product);
+* ``[list]``: axes of equal length zipped into rows (e.g. the paper's Table 6 groups:
+  ``api_diameter``, ``s_min``, ``api_density`` per group, with an optional ``label``);
+
+the points are every list row crossed with every grid combination (an empty part counts
+as one). Axes not swept take the base configuration's value.
+
+Running. Points whose systems have the same array shapes (same particle sizes, counts
+and coarsening factor; Hamaker constant, s_min, density, speed and seed may differ) form
+one *group* and run as one compiled batched call: ``vmap`` over the stacked parameter
+pytrees and initial states (:func:`jaxdpi.scenarios.impact.run_impact_members`), the
+batch axis sharded over every local device (:mod:`jaxdpi.runner.shard`). Groups are
+found automatically (:func:`group_points`). Finished points are skipped on a rerun
+(resume point by point; the results file, :mod:`jaxdpi.io.sweep_results`, is written
+atomically after every group).
+
+Problems: ``microscale`` (agglomerate impacts, :class:`MicroscaleProblem`). Agglomerates
+are formed once per (layout, density, seed) with the base parameters and reused at
+every swept Hamaker constant / s_min / speed (common random numbers: the differences
+between points are the parameters', not the configurations').
+
+The collapse abscissa of the paper's Fig. 14, :func:`cohesive_acceleration`, is
+computed for each point from the force law itself.
+
+This module does no file I/O: :func:`run` takes a ``store`` (see
+:class:`jaxdpi.io.sweep_results.SweepFile`) that remembers finished points.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import time
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+
+class Axis(NamedTuple):
+    unit: str
+    help: str
+    integer: bool = False
+
+
+# name -> Axis. The microscale problem uses all but ``ramp`` (an inhaler inlet setting).
+AXES = {
+    "hamaker": Axis("J", "Hamaker constant A, particle-particle"),
+    "api_diameter": Axis("m", "API primary diameter (API count from sweep.mass_fraction)"),
+    "api_density": Axis("kg/m^3", "API density"),
+    "s_min": Axis("m", "minimum separation of the van der Waals law"),
+    "speed": Axis("m/s", "normal impact speed (microscale)"),
+    "factor": Axis("", "coarsening factor N (divides the API count)", integer=True),
+    "seed": Axis("", "agglomerate formation seed", integer=True),
+}
+
+
+# ------------------------------------------------------------------ points
+def expand_points(grid: dict, rows: dict, base: dict) -> list[dict]:
+    """Every point of a sweep as {axis: value} (plus 'label' if the list has labels).
+
+    Args:
+        grid: {axis: [values]} crossed with each other.
+        rows: {axis: [values]} of equal lengths, zipped (may hold 'label': [str]).
+        base: {axis: value} for axes not swept.
+
+    Raises:
+        ValueError naming an unknown axis, an axis in both parts, unequal list lengths
+        or an empty axis.
+    """
+    for part, table in (("grid", grid), ("list", rows)):
+        for name, values in table.items():
+            if name not in AXES and not (part == "list" and name == "label"):
+                raise ValueError(f"[{part}] {name}: not a sweep axis; choose from {sorted(AXES)}")
+            if len(values) == 0:
+                raise ValueError(f"[{part}] {name}: give at least one value")
+    both = sorted(set(grid) & set(rows))
+    if both:
+        raise ValueError(f"axes {both} are in both [grid] and [list]; put each in one")
+    lengths = {name: len(v) for name, v in rows.items()}
+    if len(set(lengths.values())) > 1:
+        raise ValueError(f"[list] axes must have equal lengths, got {lengths}")
+    n_rows = next(iter(lengths.values()), 1)
+    row_dicts = [{name: rows[name][k] for name in rows} for k in range(n_rows)]
+    names = list(grid)
+    points = []
+    for row in row_dicts:
+        for combo in itertools.product(*(grid[n] for n in names)):
+            p = dict(base)
+            p.update(row)
+            p.update(dict(zip(names, combo, strict=True)))
+            for name, axis in AXES.items():
+                if name in p and axis.integer:
+                    p[name] = int(p[name])
+                elif name in p:
+                    p[name] = float(p[name])
+            points.append(p)
+    return points
+
+
+def swept_axes(grid: dict, rows: dict) -> list[str]:
+    """The axes that take more than one value, in [list] then [grid] order."""
+    out = [n for n, v in rows.items() if n != "label" and len(set(v)) > 1]
+    return out + [n for n, v in grid.items() if len(set(v)) > 1]
+
+
+def point_names(n: int) -> list[str]:
+    """Stable point names p00000, p00001, ... (the order of :func:`expand_points`)."""
+    return [f"p{k:05d}" for k in range(n)]
+
+
+def group_points(points: list[dict], key) -> dict:
+    """{layout key: [point indices]} in first-appearance order (``key(point)`` hashable)."""
+    groups: dict = {}
+    for k, p in enumerate(points):
+        groups.setdefault(key(p), []).append(k)
+    return groups
+
+
+# ------------------------------------------------------------------ collapse abscissa
+def max_cohesive_force(params, carrier_diameter, api_diameter) -> float:
+    """Largest carrier-API van der Waals force (N) of the force law in use: at contact
+    (saturated at s_min, softened if ``params`` are), for one primary API on a carrier.
+
+    It is the force law itself (:func:`jaxdpi.dem.forces.cohesion_magnitude` with the
+    sphere-sphere Hamaker law), not its small-gap limit A d_API / (12 s_min^2)."""
+    from jaxdpi.dem.forces import cohesion_magnitude, hamaker_sphere_sphere
+
+    r_c, r_a = 0.5 * float(carrier_diameter), 0.5 * float(api_diameter)
+    r_star = r_c * r_a / (r_c + r_a)
+    f = cohesion_magnitude(
+        lambda a, s: hamaker_sphere_sphere(a, s, r_c, r_a),
+        jnp.asarray(params.hamaker),
+        jnp.asarray(-1e-12),  # touching: the saturated branch
+        jnp.asarray(params.s_min),
+        jnp.asarray(r_star),
+        jnp.asarray(params.soft_theta),
+        jnp.asarray(params.soft_shift),
+        jnp.asarray(params.soft_gap),
+    )
+    return float(f)
+
+
+def cohesive_acceleration(params, carrier_diameter, api_diameter, api_density) -> float:
+    """The paper's Fig. 14 abscissa (m/s^2): :func:`max_cohesive_force` per primary API
+    mass rho pi d^3 / 6. Scales as A / (rho d^2 s_min^2) for a carrier much larger than
+    the API. Representative API: forces and masses both carry N, so the ratio is the
+    primary's; a parcel counts as the primaries it holds, likewise."""
+    mass = float(api_density) * np.pi * float(api_diameter) ** 3 / 6.0
+    return max_cohesive_force(params, carrier_diameter, api_diameter) / mass
+
+
+# ------------------------------------------------------------------ the collapse measure
+def monotone_fit(x, y):
+    """Least-squares non-decreasing fit of y against x (pool adjacent violators).
+
+    Returns fitted values in the order of the inputs (ties in x get one value)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    order = np.argsort(x, kind="stable")
+    blocks: list[list[float]] = []  # [sum, count]
+    for v in y[order]:
+        blocks.append([v, 1.0])
+        while len(blocks) > 1 and blocks[-2][0] / blocks[-2][1] > blocks[-1][0] / blocks[-1][1]:
+            s, c = blocks.pop()
+            blocks[-1][0] += s
+            blocks[-1][1] += c
+    fitted = np.concatenate([np.full(int(c), s / c) for s, c in blocks])
+    out = np.empty_like(fitted)
+    out[order] = fitted
+    # equal abscissae share one value (their mean)
+    for xv in np.unique(x):
+        m = x == xv
+        out[m] = out[m].mean()
+    return out
+
+
+def collapse_quality(abscissa, value, group, hamaker, increasing=False) -> dict:
+    """How well groups collapse onto one monotone curve of ``value`` against ``abscissa``.
+
+    DF falls as the cohesive acceleration grows, so the fitted curve is non-increasing
+    unless ``increasing``.
+
+    Args:
+        abscissa, value, group, hamaker: (P,) per point (group labels hashable).
+
+    Returns:
+        {'scatter': RMS residual of every point about one monotone fit in log abscissa,
+         'spread_at_equal_A': RMS over Hamaker values (present in >= 2 groups) of the
+         standard deviation across groups of the group-mean value,
+         'ratio': scatter / spread (< 1: the abscissa collapses what A alone separates)}.
+    """
+    a = np.log(np.asarray(abscissa, float))
+    v = np.asarray(value, float)
+    sign = 1.0 if increasing else -1.0
+    fit = sign * monotone_fit(a, sign * v)
+    scatter = float(np.sqrt(np.mean((v - fit) ** 2)))
+    g = np.asarray(group)
+    h = np.asarray(hamaker, float)
+    spreads = []
+    for hv in np.unique(h):
+        m = h == hv
+        means = [v[m & (g == gv)].mean() for gv in np.unique(g[m])]
+        if len(means) >= 2:
+            spreads.append(np.std(means))
+    spread = float(np.sqrt(np.mean(np.square(spreads)))) if spreads else float("nan")
+    return {"scatter": scatter, "spread_at_equal_A": spread, "ratio": scatter / spread}
+
+
+# ------------------------------------------------------------------ the microscale problem
+class MicroscaleProblem:
+    """Agglomerate impacts (paper section 3.1) as a sweep problem.
+
+    Args:
+        cfg: resolved configuration with the microscale sections ``agglomerate``,
+            ``params``, ``impact``, ``formation`` and ``sweep`` (``test``,
+            ``mass_fraction``, ``representatives``).
+    """
+
+    name = "microscale"
+    axes = tuple(AXES)
+
+    def __init__(self, cfg: dict):
+        from jaxdpi.dem import DEMParams
+        from jaxdpi.metrics import check_cutoff
+        from jaxdpi.scenarios.impact import ImpactSpec
+        from jaxdpi.scenarios.microscale import TEST_TYPES
+
+        sw = cfg["sweep"]
+        if sw["test"] not in TEST_TYPES:
+            raise ValueError(f"sweep.test: {sw['test']!r}; choose from {sorted(TEST_TYPES)}")
+        target, angle = TEST_TYPES[sw["test"]]
+        imp = dict(cfg["impact"])
+        for bad in ("target", "angle_deg"):
+            if bad in imp:
+                raise ValueError(f"impact.{bad} is set by sweep.test, not in [impact]")
+        if "cutoff" in imp:
+            check_cutoff(imp["cutoff"])
+        self.impact = ImpactSpec(target=target, angle_deg=angle, **imp)
+        self.base_params = DEMParams.create(**cfg["params"])
+        self.agglomerate = dict(cfg["agglomerate"])
+        self.formation = dict(cfg["formation"])
+        if "insert_gap" in self.formation:
+            self.formation["insert_gap"] = tuple(self.formation["insert_gap"])
+        self.mass_fraction = sw.get("mass_fraction")
+        self.representatives = sw.get("representatives")
+        self._formed: dict = {}
+
+    def base_point(self, cfg: dict) -> dict:
+        """Axis values of the base configuration."""
+        a, sw = cfg["agglomerate"], cfg["sweep"]
+        return {
+            "hamaker": float(cfg["params"]["hamaker"]),
+            "api_diameter": float(a["api_diameter"]),
+            "api_density": float(a["density_api"]),
+            "s_min": float(cfg["params"]["s_min"]),
+            "speed": float(sw["speed"]),
+            "factor": int(sw["factor"]),
+            "seed": int(sw["seed"]),
+        }
+
+    # ---------------------------------------------------------------- layout
+    def n_api(self, point) -> int:
+        """API primaries per carrier: from ``sweep.mass_fraction`` (paper Table 6) if set,
+        else ``agglomerate.n_api``."""
+        from jaxdpi.scenarios.agglomerate import api_count
+
+        if self.mass_fraction is None:
+            return int(self.agglomerate["n_api"])
+        return api_count(
+            self.mass_fraction,
+            self.agglomerate["carrier_diameter"],
+            point["api_diameter"],
+            self.agglomerate["density_carrier"],
+            point["api_density"],
+        )
+
+    def spec(self, point):
+        """The :class:`AgglomerateSpec` of a point (ValueError if N does not fit)."""
+        from jaxdpi.scenarios.agglomerate import AgglomerateSpec
+
+        n_api = self.n_api(point)
+        factor = point["factor"]
+        if self.representatives is not None:
+            reps = int(self.representatives)
+            if n_api % reps:
+                raise ValueError(
+                    f"sweep.representatives = {reps} does not divide the {n_api} API per "
+                    f"carrier of d_API = {point['api_diameter']:.3g} m, rho_API = "
+                    f"{point['api_density']:.4g} kg/m^3; choose a divisor of {n_api}"
+                )
+            factor = n_api // reps
+        agg = {k: v for k, v in self.agglomerate.items() if k != "n_api"}
+        agg.update(api_diameter=point["api_diameter"], density_api=point["api_density"])
+        return AgglomerateSpec(**agg, n_api=n_api, factor=factor)
+
+    def layout_key(self, point):
+        """Points with equal keys share array shapes (and one compiled batch)."""
+        s = self.spec(point)
+        return (s.carrier_diameter, s.api_diameter, s.n_api, s.factor, s.method)
+
+    @staticmethod
+    def describe(key) -> str:
+        """One line naming a layout key."""
+        carrier, api, n_api, factor, method = key
+        return f"d_API {api * 1e6:.3g} um, {n_api} API, N {factor}, {method}"
+
+    def params(self, point):
+        """DEMParams of a point: the base with its Hamaker constant and s_min (the
+        sweeps run unsoftened: soft_gap follows s_min)."""
+        import equinox as eqx
+
+        return eqx.tree_at(
+            lambda p: (p.hamaker, p.s_min, p.soft_gap),
+            self.base_params,
+            tuple(jnp.asarray(point[k], jnp.float64) for k in ("hamaker", "s_min", "s_min")),
+        )
+
+    def abscissa(self, point) -> float:
+        return cohesive_acceleration(
+            self.params(point),
+            self.agglomerate["carrier_diameter"],
+            point["api_diameter"],
+            point["api_density"],
+        )
+
+    def check(self, points) -> None:
+        """Validate every point before anything runs (factors, monolayers, time steps)."""
+        from jaxdpi.scenarios.agglomerate import check_monolayer
+        from jaxdpi.scenarios.impact import check_speeds
+
+        check_speeds([p["speed"] for p in points])
+        for p in points:
+            for name in ("hamaker", "s_min", "api_diameter", "api_density"):
+                if not (np.isfinite(p[name]) and p[name] > 0):
+                    raise ValueError(
+                        f"sweep axis {name} must be a finite number > 0, got {p[name]}"
+                    )
+            try:
+                check_monolayer(self.spec(p))
+            except ValueError as exc:
+                where = ", ".join(
+                    f"{k} = {p[k]:.4g}" for k in ("api_diameter", "api_density", "factor")
+                )
+                raise ValueError(f"sweep point ({where}): {exc}") from None
+
+    # ---------------------------------------------------------------- running
+    def _formed_positions(self, spec, seeds):
+        """(S, n_sim, 3) API positions for ``seeds`` of ``spec``, formed once each."""
+        from jaxdpi.scenarios.agglomerate import form_agglomerates
+
+        todo = [s for s in dict.fromkeys(seeds) if (spec, s) not in self._formed]
+        if todo:
+            f = form_agglomerates(spec, todo, self.base_params, **self.formation)
+            for k, s in enumerate(todo):
+                self._formed[(spec, s)] = f.api_positions[k]
+        return np.stack([self._formed[(spec, s)] for s in seeds])
+
+    def run_group(self, points, mesh=None, progress=False, label=None) -> list[dict]:
+        """Run points of one layout as one batched call; one result dict per point."""
+        from jaxdpi.scenarios._batch import stack as stack_params
+        from jaxdpi.scenarios.impact import (
+            PAIR_SEED_OFFSET,
+            pair_impact_particles,
+            run_impact_members,
+            wall_impact_particles,
+        )
+
+        t0 = time.perf_counter()
+        imp = self.impact
+        specs = [self.spec(p) for p in points]
+        members = []
+        for p, spec in zip(points, specs, strict=True):
+            api_a = self._formed_positions(spec, [p["seed"]])[0]
+            if imp.target == "wall":
+                members.append(wall_impact_particles(spec, imp, api_a, p["speed"]))
+            else:
+                api_b = self._formed_positions(spec, [p["seed"] + PAIR_SEED_OFFSET])[0]
+                members.append(pair_impact_particles(spec, imp, api_a, api_b, p["speed"]))
+        params = stack_params([self.params(p) for p in points])
+        r = run_impact_members(
+            specs[0],
+            imp,
+            members,
+            [p["speed"] for p in points],
+            params,
+            progress=progress,
+            label=label,
+            mesh=mesh,
+        )
+        wall = (time.perf_counter() - t0) / len(points)
+        out = []
+        for k, p in enumerate(points):
+            out.append(
+                {
+                    "df": float(r.df[k]),
+                    "fpf": float(r.fpf[k]),
+                    "size_fraction": np.asarray(r.size_fraction[k]),
+                    "settled": bool(r.settled[k]),
+                    "t_end": float(r.t_end[k]),
+                    "steps": int(r.steps[k]),
+                    "n_sim": int(specs[k].n_sim),
+                    "factor_used": int(specs[k].factor),
+                    "n_api": int(specs[k].n_api),
+                    "cohesive_acceleration": self.abscissa(p),
+                    "wall_time_s": wall,
+                }
+            )
+        return out
+
+
+PROBLEMS = {"microscale": MicroscaleProblem}
+
+# per-point result fields: name -> (unit, meaning); size_fraction is (K,) per point
+RESULT_FIELDS = {
+    "df": ("", "dispersion fraction (primaries)"),
+    "fpf": ("", "fine particle fraction (primaries)"),
+    "size_fraction": ("", "fraction of API released in clusters of k = 1..K API"),
+    "settled": ("", "stopping rule met (else max_time reached)"),
+    "t_end": ("s", "simulated time at the end"),
+    "steps": ("", "DEM steps"),
+    "n_sim": ("", "simulated API per carrier"),
+    "factor_used": ("", "coarsening factor N used"),
+    "n_api": ("", "API primaries per carrier"),
+    "cohesive_acceleration": ("m/s^2", "max carrier-API cohesive force per API mass"),
+    "wall_time_s": ("s", "wall time of the point's group / points in it (compile included)"),
+}
+
+
+@dataclasses.dataclass
+class Plan:
+    """A validated sweep: the problem, its points and their groups."""
+
+    problem: object
+    points: list
+    names: list
+    groups: dict
+    swept: list
+    labels: list | None
+
+
+def plan(cfg: dict) -> Plan:
+    """Validate a resolved sweep configuration and lay out its points and groups."""
+    problem_name = cfg["sweep"]["problem"]
+    if problem_name not in PROBLEMS:
+        raise ValueError(f"sweep.problem: {problem_name!r}; choose from {sorted(PROBLEMS)}")
+    problem = PROBLEMS[problem_name](cfg)
+    grid = {k: v for k, v in cfg.get("grid", {}).items() if v is not None}
+    rows = {k: v for k, v in cfg.get("list", {}).items() if v is not None}
+    if cfg["sweep"].get("representatives") is not None and ("factor" in grid or "factor" in rows):
+        raise ValueError("give either sweep.representatives or a factor axis, not both")
+    points = expand_points(grid, rows, problem.base_point(cfg))
+    if not points:
+        raise ValueError("the sweep has no points")
+    problem.check(points)
+    labels = [str(x) for x in rows["label"]] if "label" in rows else None
+    if labels is not None:
+        n_grid = len(points) // len(labels)
+        for k, p in enumerate(points):
+            p["label"] = labels[k // n_grid]
+    groups = group_points(points, problem.layout_key)
+    return Plan(problem, points, point_names(len(points)), groups, swept_axes(grid, rows), labels)
+
+
+def run(cfg: dict, store, mesh=None, progress=True, log=print) -> dict:
+    """Run (or resume) a sweep; ``store`` keeps finished points.
+
+    ``store`` has ``finished() -> set of point names`` and ``write_points(names,
+    points, results)`` (atomic). Points already finished are skipped; the rest run
+    group by group (one batched call each, sharded over ``mesh``).
+
+    Returns:
+        {'ran': [point names], 'skipped': [point names], 'groups': int, 'wall_time_s'}.
+    """
+    p = plan(cfg)
+    done = store.finished()
+    ran, skipped = [], []
+    t0 = time.perf_counter()
+    for k, (key, idx) in enumerate(p.groups.items()):
+        todo = [i for i in idx if p.names[i] not in done]
+        skipped += [p.names[i] for i in idx if p.names[i] in done]
+        tag = f"[group {k + 1}/{len(p.groups)}]"
+        if not todo:
+            log(f"{tag} {len(idx)} points finished earlier, skipped")
+            continue
+        tg = time.perf_counter()
+        results = p.problem.run_group(
+            [p.points[i] for i in todo], mesh=mesh, progress=progress, label=tag
+        )
+        store.write_points([p.names[i] for i in todo], [p.points[i] for i in todo], results)
+        ran += [p.names[i] for i in todo]
+        what = p.problem.describe(key) if hasattr(p.problem, "describe") else str(key)
+        log(f"{tag} {len(todo)} points ({what}) done in {time.perf_counter() - tg:.1f} s")
+    return {
+        "ran": ran,
+        "skipped": skipped,
+        "groups": len(p.groups),
+        "wall_time_s": time.perf_counter() - t0,
+    }
+
+
+def table(points: list[dict], results: list[dict], axes: list[str]) -> dict:
+    """Seed-averaged rows: {tuple of axis values (axes minus 'seed'): {'df_mean', 'df_std',
+    'fpf_mean', 'fpf_std', 'n', 'cohesive_acceleration'}}."""
+    keys = [a for a in axes if a != "seed"]
+    rows: dict = {}
+    for p, r in zip(points, results, strict=True):
+        k = tuple(p.get("label", "") if a == "label" else p[a] for a in keys)
+        rows.setdefault(k, []).append(r)
+    out = {}
+    for k, rs in rows.items():
+        df = np.array([r["df"] for r in rs])
+        fpf = np.array([r["fpf"] for r in rs])
+        out[k] = {
+            "df_mean": float(df.mean()),
+            "df_std": float(df.std()),
+            "fpf_mean": float(fpf.mean()),
+            "fpf_std": float(fpf.std()),
+            "n": len(rs),
+            "cohesive_acceleration": float(rs[0]["cohesive_acceleration"]),
+        }
+    return out
+
+
+def table_text(rows: dict, axes: list[str]) -> str:
+    """Plain-text summary table of :func:`table` rows."""
+    keys = [a for a in axes if a != "seed"]
+    head = " ".join(f"{a:>12}" for a in keys)
+    lines = [f"{head} {'a_coh m/s2':>11} {'DF mean':>8} {'DF std':>7} {'FPF mean':>8} {'n':>3}"]
+    for k, r in rows.items():
+        vals = " ".join(f"{v:>12}" if isinstance(v, str) else f"{v:12.4g}" for v in k)
+        lines.append(
+            f"{vals} {r['cohesive_acceleration']:11.4g} {r['df_mean']:8.3f} {r['df_std']:7.3f} "
+            f"{r['fpf_mean']:8.3f} {r['n']:3d}"
+        )
+    return "\n".join(lines)
+
+
+__all__ = [
+    "AXES",
+    "MicroscaleProblem",
+    "cohesive_acceleration",
+    "collapse_quality",
+    "expand_points",
+    "group_points",
+    "max_cohesive_force",
+    "monotone_fit",
+    "plan",
+    "run",
+    "table",
+    "table_text",
+]

@@ -1,0 +1,328 @@
+"""Parameter sweeps (jaxdpi.sweep, jaxdpi sweep): points, groups, the collapse abscissa,
+batched = single runs, resume, sharding over two devices, the CLI."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from jaxdpi import sweep
+from jaxdpi.cli.main import main as cli
+from jaxdpi.dem import DEMParams
+from jaxdpi.io.sweep_results import SweepFile, read_sweep
+
+TINY_IMPACT = {
+    "min_after_contact": 10e-6,
+    "max_time": 24e-6,
+    "check_every": 4e-6,
+    "settle_checks": 2,
+}
+
+
+# ------------------------------------------------------------------ points and groups
+def test_grid_crosses_and_list_zips_then_both_cross():
+    base = {"hamaker": 1e-19, "speed": 1.0, "seed": 0, "factor": 1}
+    pts = sweep.expand_points(
+        {"hamaker": [1e-20, 1e-19], "seed": [0, 1, 2]},
+        {"api_diameter": [2e-6, 5e-6], "label": ["g1", "g2"]},
+        base,
+    )
+    assert len(pts) == 2 * 2 * 3
+    assert {(p["api_diameter"], p["hamaker"], p["seed"]) for p in pts} == {
+        (d, a, s) for d in (2e-6, 5e-6) for a in (1e-20, 1e-19) for s in (0, 1, 2)
+    }
+    assert all(p["speed"] == 1.0 and isinstance(p["seed"], int) for p in pts)
+    with pytest.raises(ValueError, match="hamakr"):
+        sweep.expand_points({"hamakr": [1.0]}, {}, base)
+    with pytest.raises(ValueError, match="equal lengths"):
+        sweep.expand_points({}, {"hamaker": [1.0, 2.0], "speed": [1.0]}, base)
+    with pytest.raises(ValueError, match="both"):
+        sweep.expand_points({"speed": [1.0]}, {"speed": [1.0]}, base)
+
+
+def test_points_are_grouped_by_layout_not_by_parameters():
+    cfg = _cfg(
+        grid={"hamaker": [1e-20, 1e-19], "speed": [0.5, 1.0], "s_min": [0.5e-9, 1e-9]},
+        rows={
+            "api_diameter": [5e-6, 5e-6, 2e-6],
+            "api_density": [1520.0, 912.0, 1520.0],
+            "factor": [3, 5, 101],
+        },
+        sweep_extra={"mass_fraction": 0.045},
+    )
+    p = sweep.plan(cfg)
+    assert len(p.points) == 3 * 8
+    # three layouts (N = 3, 5, 101 of 129, 215, 2020 API); Hamaker, speed and s_min
+    # never split a group
+    layouts = {p.problem.layout_key(q) for q in p.points}
+    assert len(p.groups) == len(layouts) == 3
+    for idx in p.groups.values():
+        assert len({p.problem.layout_key(p.points[i]) for i in idx}) == 1
+    assert {p.problem.spec(q).n_sim for q in p.points} == {43, 20}
+    # the API count follows the mass fraction 0.045 (paper Table 6: "around 130 ... 2000")
+    assert sorted({p.problem.spec(q).n_api for q in p.points}) == [129, 215, 2020]
+    cfg["sweep"]["representatives"] = 43
+    cfg["list"]["factor"] = None
+    with pytest.raises(ValueError, match="representatives = 43 does not divide the 2020"):
+        sweep.plan(cfg)
+
+
+def test_a_factor_that_does_not_divide_the_api_count_names_the_point():
+    cfg = _cfg(grid={"hamaker": [1e-19]}, sweep_extra={"mass_fraction": 0.045, "factor": 10})
+    with pytest.raises(ValueError, match="api_diameter = 5e-06.*does not divide"):
+        sweep.plan(cfg)
+
+
+# ------------------------------------------------------------------ the abscissa
+def _hamaker_sphere_sphere(a, s, r1, r2):
+    # Hamaker (1937) sphere-sphere force, written out independently (PHYSICS.md sec. 3)
+    return (
+        a
+        / 3.0
+        * 2
+        * r1
+        * r2
+        * (r1 + r2 + s)
+        / (s**2 * (2 * r1 + 2 * r2 + s) ** 2)
+        * (s * (2 * r1 + 2 * r2 + s) / ((r1 + r2 + s) ** 2 - (r1 - r2) ** 2) - 1) ** 2
+    )
+
+
+def test_cohesive_acceleration_is_the_saturated_hamaker_force_per_api_mass():
+    params = DEMParams.create(hamaker=1e-19, s_min=1e-9)
+    a = sweep.cohesive_acceleration(params, 70e-6, 5e-6, 1520.0)
+    expected = _hamaker_sphere_sphere(1e-19, 1e-9, 35e-6, 2.5e-6) / (1520 * np.pi / 6 * 5e-6**3)
+    assert a == pytest.approx(expected, rel=1e-12)
+    # for a carrier much larger than the API it tends to A d / (12 s^2) per mass
+    big = sweep.cohesive_acceleration(params, 1.0, 5e-6, 1520.0)
+    limit = 1e-19 * 5e-6 / (12 * 1e-18) / (1520 * np.pi / 6 * 5e-6**3)
+    assert big == pytest.approx(limit, rel=1e-3)
+    # the scaling of the paper's abscissa, A / (rho d^2 s_min^2), within the R* correction
+    half_s = sweep.cohesive_acceleration(
+        DEMParams.create(hamaker=1e-19, s_min=0.5e-9), 1.0, 5e-6, 1520
+    )
+    assert half_s / big == pytest.approx(4.0, rel=1e-3)
+    light = sweep.cohesive_acceleration(params, 1.0, 5e-6, 912.0)
+    assert light / big == pytest.approx(1520 / 912, rel=1e-12)
+    small = sweep.cohesive_acceleration(params, 1.0, 2e-6, 1520.0)
+    assert small / big == pytest.approx(6.25, rel=1e-3)
+
+
+# ------------------------------------------------------------------ the collapse measure
+def test_monotone_fit_is_the_pool_adjacent_violators_solution():
+    fit = sweep.monotone_fit([1, 2, 3, 4], [1.0, 3.0, 2.0, 4.0])
+    np.testing.assert_allclose(fit, [1.0, 2.5, 2.5, 4.0])
+    rng = np.random.default_rng(1)
+    x, y = rng.uniform(size=40), rng.uniform(size=40)
+    f = sweep.monotone_fit(x, y)
+    assert np.all(np.diff(f[np.argsort(x)]) >= -1e-15)
+    assert f.mean() == pytest.approx(y.mean())  # isotonic regression keeps the mean
+
+
+def test_collapse_quality_tells_a_collapse_from_no_collapse():
+    rng = np.random.default_rng(0)
+    hamaker = np.tile(np.logspace(-21, -18, 7), 3)
+    scale = np.repeat([1.0, 6.25, 4.0], 7)  # three groups: abscissa = A * scale
+    abscissa = hamaker * scale
+    curve = 1.0 / (1.0 + abscissa / 1e-20)
+    noisy = curve + rng.normal(0, 0.005, curve.size)
+    group = np.repeat(["a", "b", "c"], 7)
+    good = sweep.collapse_quality(abscissa, noisy, group, hamaker)
+    assert good["scatter"] < 0.01 < good["spread_at_equal_A"]
+    assert good["ratio"] < 0.2
+    # a response that depends on A only does not collapse on A * scale
+    by_a = 1.0 / (1.0 + hamaker / 1e-20)
+    bad = sweep.collapse_quality(abscissa, by_a, group, hamaker)
+    assert bad["spread_at_equal_A"] == pytest.approx(0.0, abs=1e-12)
+    assert bad["scatter"] > 0.05
+
+
+# ------------------------------------------------------------------ resume (toy problem)
+class _Toy:
+    """A problem with instant closed-form results, to test the run loop and the file."""
+
+    calls: list = []
+
+    def __init__(self, cfg):
+        self.fail_after = cfg["sweep"].get("_fail_after")
+
+    def base_point(self, cfg):
+        return {"hamaker": 1e-19, "speed": 1.0, "seed": 0, "factor": 1, "s_min": 1e-9}
+
+    def check(self, points):
+        pass
+
+    def layout_key(self, p):
+        return ("toy", p["factor"])
+
+    def run_group(self, points, mesh=None, progress=False, label=None):
+        _Toy.calls.append(len(points))
+        if self.fail_after is not None and len(_Toy.calls) > self.fail_after:
+            raise KeyboardInterrupt
+        return [
+            {
+                "df": 1.0 / (1.0 + p["hamaker"] / 1e-20),
+                "fpf": 0.5,
+                "cohesive_acceleration": p["hamaker"],
+            }
+            for p in points
+        ]
+
+
+def test_an_interrupted_sweep_resumes_point_by_point(tmp_path, monkeypatch):
+    monkeypatch.setitem(sweep.PROBLEMS, "toy", _Toy)
+    cfg = {
+        "sweep": {"problem": "toy", "_fail_after": 1},
+        "grid": {"hamaker": [1e-20, 1e-19], "factor": [1, 5, 13]},
+        "list": {},
+    }
+    store = SweepFile(tmp_path / "sweep.h5", "toy-config", "toy", sweep.plan(cfg).points)
+    _Toy.calls = []
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run(cfg, store, progress=False, log=lambda m: None)
+    assert len(store.finished()) == 2  # the first group (factor 1) only
+    cfg["sweep"]["_fail_after"] = None
+    _Toy.calls = []
+    info = sweep.run(cfg, store, progress=False, log=lambda m: None)
+    assert _Toy.calls == [2, 2] and len(info["skipped"]) == 2 and len(info["ran"]) == 4
+    data = read_sweep(tmp_path / "sweep.h5")
+    assert len(data["points"]) == 6
+    for p, r in zip(data["points"], data["results"], strict=True):
+        assert r["df"] == pytest.approx(1.0 / (1.0 + p["hamaker"] / 1e-20))
+    with pytest.raises(ValueError, match="different sweep configuration"):
+        SweepFile(tmp_path / "sweep.h5", "another-config", "toy")
+
+
+# ------------------------------------------------------------------ the microscale problem
+def _cfg(grid=None, rows=None, sweep_extra=None, impact=None):
+    from jaxdpi.cli.sweep import resolve_config
+
+    cfg = resolve_config(None)
+    cfg["grid"] = {k: None for k in cfg["grid"]}
+    cfg["grid"].update(grid or {})
+    cfg["list"] = {k: None for k in cfg["list"]}
+    cfg["list"].update(rows or {})
+    cfg["sweep"].update(sweep_extra or {})
+    cfg["impact"].update(impact or TINY_IMPACT)
+    return cfg
+
+
+CLI_SWEEP = (
+    "[sweep]\nfactor = 13\n[grid]\nhamaker = [1e-20, 3e-19]\nspeed = [1.0]\n"
+    "[impact]\nmin_after_contact = 10e-6\nmax_time = 24e-6\ncheck_every = 4e-6\n"
+    "settle_checks = 2\n"
+)
+
+
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory):
+    """``jaxdpi sweep`` of two points (a batch of two), run once for the module."""
+    import contextlib
+    import io
+
+    folder = tmp_path_factory.mktemp("sweep")
+    cfg = folder / "s.toml"
+    cfg.write_text(CLI_SWEEP)
+    out = folder / "out"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = cli(["sweep", "--config", str(cfg), "--out", str(out), "--quiet"])
+    return rc, buf.getvalue(), cfg, out
+
+
+def test_cli_sweep_writes_results_table_and_figure_and_resumes(cli_run, capsys):
+    rc, text, cfg, out = cli_run
+    assert rc == 0
+    assert "ran 2, skipped 0" in text
+    assert (out / "sweep_hamaker.png").stat().st_size > 1000
+    assert "hamaker" in (out / "summary.txt").read_text()
+    data = read_sweep(out / "sweep.h5")
+    assert data["swept"] == ["hamaker"]
+    assert data["attrs"]["problem"] == "microscale"
+    assert cli(["sweep", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    assert "ran 0, skipped 2" in capsys.readouterr().out
+
+
+def test_a_batched_group_equals_smaller_batches_of_its_points(cli_run):
+    """Hamaker constants and speeds mixed in one compiled batch of four give each point
+    exactly the DF and trajectory length it gets in the CLI's batch of two (the members
+    of a batch are independent: no cross-talk through the batched neighbour lists,
+    rebuilds or the stopping rule)."""
+    _, _, _, out = cli_run
+    alone = read_sweep(out / "sweep.h5")
+    cfg = _cfg(grid={"hamaker": [1e-20, 3e-19], "speed": [0.6, 1.0]}, sweep_extra={"factor": 13})
+    p = sweep.plan(cfg)
+    assert len(p.groups) == 1
+    batched = p.problem.run_group(p.points)
+    for q, r in zip(alone["points"], alone["results"], strict=True):
+        k = next(
+            i
+            for i, pt in enumerate(p.points)
+            if (pt["hamaker"], pt["speed"]) == (q["hamaker"], 1.0)
+        )
+        for name in ("df", "fpf", "steps", "t_end"):
+            assert batched[k][name] == r[name], name
+    # weaker cohesion releases at least as much at the same speed and seed
+    assert batched[0]["df"] >= batched[2]["df"] and batched[1]["df"] >= batched[3]["df"]
+    assert batched[1]["df"] > 0
+
+
+def test_sharding_over_two_devices_gives_the_one_device_results():
+    """Two CPU devices forced with XLA_FLAGS; three members (so one padding member) of
+    mixed Hamaker constants, sharded and not, in one subprocess. The API positions are
+    inserted, not formed (formation is not what is tested here)."""
+    script = textwrap.dedent(
+        """
+        import json
+        import jax, numpy as np
+        assert len(jax.devices()) == 2, jax.devices()
+        import jaxdpi
+        from jaxdpi.dem import broadcast_params
+        from jaxdpi.runner.shard import local_mesh
+        from jaxdpi.scenarios.agglomerate import AgglomerateSpec, formation_params, insert_api
+        from jaxdpi.scenarios.impact import ImpactSpec, run_impact_members, wall_impact_particles
+        spec = AgglomerateSpec(n_api=130, factor=13)
+        imp = ImpactSpec(min_after_contact=6e-6, max_time=12e-6, check_every=3e-6, settle_checks=2)
+        rng = np.random.default_rng(0)
+        api = insert_api(rng, spec.n_sim, spec.carrier_radius, spec.sim_api_radius, (0.0, 1e-9))
+        members = [wall_impact_particles(spec, imp, api, 1.0)] * 3
+        params = broadcast_params(formation_params(), 3, hamaker=[1e-21, 1e-19, 1e-18])
+        keys = ("df", "steps", "t_end")
+        rows = []
+        for mesh in (None, local_mesh()):
+            r = run_impact_members(
+                spec, imp, members, [1.0] * 3, params, mesh=mesh, keep_positions=True
+            )
+            rows.append([r.df.tolist(), r.steps.tolist(), r.t_end.tolist(), r.final_x.tolist()])
+        print(json.dumps(rows))
+        """
+    )
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    out = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=900
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    one, two = json.loads(out.stdout.strip().splitlines()[-1])
+    assert one[:3] == two[:3]
+    np.testing.assert_array_equal(np.asarray(one[3]), np.asarray(two[3]))
+    assert np.asarray(one[3]).shape[0] == 3  # the padding member is dropped
+    assert one[0][0] >= one[0][2]  # weaker cohesion releases at least as much
+
+
+def test_cli_sweep_refuses_bad_configs_before_writing(tmp_path, capsys):
+    out = tmp_path / "never"
+    for text, message in [
+        ("[grid]\nhamakr = [1e-19]\n", "did you mean 'hamaker'"),
+        ("[grid]\nhamaker = [-1e-19]\n", "must be > 0"),
+        ("[list]\nhamaker = [1e-19, 2e-19]\nspeed = [1.0]\n", "equal lengths"),
+        ("[sweep]\ntest = 'wall_30'\n", "one of"),
+    ]:
+        cfg = tmp_path / "bad.toml"
+        cfg.write_text(text)
+        assert cli(["sweep", "--config", str(cfg), "--out", str(out)]) == 2
+        assert message in capsys.readouterr().err
+    assert not out.exists()
