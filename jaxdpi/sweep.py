@@ -245,6 +245,9 @@ class MicroscaleProblem:
         self.formation = dict(cfg["formation"])
         if "insert_gap" in self.formation:
             self.formation["insert_gap"] = tuple(self.formation["insert_gap"])
+        self.time_step = sw.get("time_step", "fixed")
+        if self.time_step not in ("fixed", "recommended"):
+            raise ValueError(f"sweep.time_step: {self.time_step!r}; choose 'fixed' or 'recommended'")
         self.mass_fraction = sw.get("mass_fraction")
         self.representatives = sw.get("representatives")
         self._formed: dict = {}
@@ -348,6 +351,22 @@ class MicroscaleProblem:
                 raise ValueError(f"sweep point ({where}): {exc}") from None
 
     # ---------------------------------------------------------------- running
+    def impact_for(self, spec, max_speed):
+        """The ImpactSpec of a layout: ``impact.dt``, or with ``sweep.time_step =
+        'recommended'`` the smaller of it and the layout's recommended step (t_c / 20 of
+        its stiffest contact at ``max_speed``; 2 um API need about 1.3e-9 s)."""
+        from jaxdpi.dem.timestep import advise
+        from jaxdpi.scenarios.agglomerate import agglomerate_particles, formation_params
+
+        imp = self.impact
+        if self.time_step == "fixed":
+            return imp
+        one = agglomerate_particles(spec, np.zeros((spec.n_sim, 3)))
+        v = max_speed * (2.0 if imp.target == "agglomerate" else 1.0)
+        v /= np.sin(np.deg2rad(imp.angle_deg))
+        rec = advise(one, formation_params(self.base_params), v)["recommended_dt"]
+        return dataclasses.replace(imp, dt=min(imp.dt, float(rec)))
+
     def _formed_positions(self, spec, seeds):
         """(S, n_sim, 3) API positions for ``seeds`` of ``spec``, formed once each."""
         from jaxdpi.scenarios.agglomerate import form_agglomerates
@@ -370,8 +389,8 @@ class MicroscaleProblem:
         )
 
         t0 = time.perf_counter()
-        imp = self.impact
         specs = [self.spec(p) for p in points]
+        imp = self.impact_for(specs[0], max(p["speed"] for p in points))
         members = []
         for p, spec in zip(points, specs, strict=True):
             api_a = self._formed_positions(spec, [p["seed"]])[0]
@@ -405,6 +424,7 @@ class MicroscaleProblem:
                     "n_sim": int(specs[k].n_sim),
                     "factor_used": int(specs[k].factor),
                     "n_api": int(specs[k].n_api),
+                    "dt": float(imp.dt),
                     "cohesive_acceleration": self.abscissa(p),
                     "wall_time_s": wall,
                 }
@@ -425,6 +445,7 @@ RESULT_FIELDS = {
     "n_sim": ("", "simulated API per carrier"),
     "factor_used": ("", "coarsening factor N used"),
     "n_api": ("", "API primaries per carrier"),
+    "dt": ("s", "DEM time step"),
     "cohesive_acceleration": ("m/s^2", "max carrier-API cohesive force per API mass"),
     "wall_time_s": ("s", "wall time of the point's group / points in it (compile included)"),
 }

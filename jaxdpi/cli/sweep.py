@@ -53,6 +53,14 @@ def schema() -> Schema:
             "speed": Key(1.0, float, "m/s", "base normal impact speed", gt=0),
             "factor": Key(1, int, "", "base coarsening factor N", ge=1),
             "seed": Key(0, int, "", "base formation seed", ge=0),
+            "time_step": Key(
+                "fixed",
+                str,
+                "",
+                "fixed: impact.dt everywhere; recommended: per layout the smaller of impact.dt "
+                "and t_c/20 of its stiffest contact",
+                choices=("fixed", "recommended"),
+            ),
             "mass_fraction": Key(
                 None,
                 float | None,

@@ -1,0 +1,150 @@
+"""The paper's Fig. 14 on the microscale impact problem: DF and FPF of the Table 6
+groups against the cohesive acceleration, and how well they collapse.
+
+    python experiments/fig14_collapse.py [--config examples/sweep_table6.toml]
+        [--out experiments/results/fig14_microscale]
+
+Runs (or resumes) the sweep into OUT/sweep.h5 with the library's sweep runner (the same
+one as `jaxdpi sweep`), then per group and Hamaker constant averages DF and FPF over
+seeds and impact speeds, and measures the collapse (jaxdpi.sweep.collapse_quality):
+the RMS scatter of all groups about one monotone curve against the abscissa, compared
+with the spread between groups at equal A. Three abscissae are compared:
+
+* ``A``: the Hamaker constant alone (the null hypothesis: no collapse needed);
+* ``a_coh``: the maximum carrier-API cohesive force per API mass (the paper's);
+* ``a_coh / (v^2 / d_c)``: made dimensionless with the impact's own acceleration scale
+  (mean squared impact speed over the carrier diameter), the microscale counterpart of
+  the paper's attempt with the ramp rate. Gravity is removed in microscale impacts, so
+  the paper's g cannot be tested here.
+
+Writes OUT/fig14_collapse.png, OUT/collapse.json and OUT/collapse.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def group_curves(data):
+    """{label: {A: dict(x, df, df_std, fpf, fpf_std, v2)}} averaged over seeds and speeds."""
+    cells: dict = {}
+    for p, r in zip(data["points"], data["results"], strict=True):
+        c = cells.setdefault(p["label"], {}).setdefault(p["hamaker"], [])
+        c.append((float(r["cohesive_acceleration"]), float(r["df"]), float(r["fpf"]), p["speed"]))
+    out = {}
+    for label, by_a in cells.items():
+        out[label] = {}
+        for a, rows in sorted(by_a.items()):
+            rows = np.asarray(rows)
+            out[label][a] = {
+                "x": rows[0, 0],
+                "df": rows[:, 1].mean(),
+                "df_std": rows[:, 1].std(),
+                "fpf": rows[:, 2].mean(),
+                "fpf_std": rows[:, 2].std(),
+                "v2": np.mean(rows[:, 3] ** 2),
+                "n": len(rows),
+            }
+    return out
+
+
+def collapse_table(curves, carrier_diameter):
+    from jaxdpi.sweep import collapse_quality
+
+    flat = [(g, a, c) for g, by_a in curves.items() for a, c in by_a.items()]
+    groups = [g for g, _, _ in flat]
+    hamaker = np.array([a for _, a, _ in flat])
+    x = np.array([c["x"] for _, _, c in flat])
+    v2 = np.array([c["v2"] for _, _, c in flat])
+    abscissae = {
+        "A": hamaker,
+        "a_coh": x,
+        "a_coh / (v^2 / d_c)": x / (v2 / carrier_diameter),
+    }
+    out = {}
+    for what in ("df", "fpf"):
+        y = np.array([c[what] for _, _, c in flat])
+        out[what] = {name: collapse_quality(ab, y, groups, hamaker) for name, ab in abscissae.items()}
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(ROOT / "examples" / "sweep_table6.toml"))
+    ap.add_argument("--out", default=str(ROOT / "experiments" / "results" / "fig14_microscale"))
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+
+    from jaxdpi import plot_sweep, sweep
+    from jaxdpi.cli import config
+    from jaxdpi.cli.sweep import resolve_config, schema
+    from jaxdpi.io.hdf5_results import check_writable
+    from jaxdpi.io.sweep_results import SweepFile, read_sweep
+    from jaxdpi.runner.shard import local_mesh
+
+    t0 = time.perf_counter()
+    cfg = resolve_config(args.config)
+    plan = sweep.plan(cfg)
+    out = check_writable(args.out)
+    text = config.to_toml(cfg, schema(), comments=False)
+    store = SweepFile(out / "sweep.h5", text, "microscale", plan.points, plan.swept)
+    info = sweep.run(
+        cfg,
+        store,
+        mesh=local_mesh(),
+        progress=not args.no_progress,
+        log=lambda m: print(m, file=sys.stderr, flush=True),
+    )
+    data = read_sweep(out / "sweep.h5")
+    curves = group_curves(data)
+    quality = collapse_table(curves, cfg["agglomerate"]["carrier_diameter"])
+    fig_groups = {
+        g: tuple(
+            np.array([c[k] for c in by_a.values()]) for k in ("x", "df", "df_std", "fpf", "fpf_std")
+        )
+        for g, by_a in curves.items()
+    }
+    fig = plot_sweep.collapse_figure(
+        fig_groups,
+        out / "fig14_collapse.png",
+        title="Microscale wall impacts, Table 6 groups (mean over 2 seeds x 2 speeds)",
+        quality={"DF": quality["df"]["a_coh"], "FPF": quality["fpf"]["a_coh"]},
+    )
+    wall = time.perf_counter() - t0
+    result = {
+        "config": args.config,
+        "points": len(data["points"]),
+        "ran": len(info["ran"]),
+        "skipped": len(info["skipped"]),
+        "wall_time_s_this_call": wall,
+        "point_wall_time_s_sum": float(sum(float(r["wall_time_s"]) for r in data["results"])),
+        "quality": quality,
+        "curves": {g: {f"{a:.3g}": c for a, c in by_a.items()} for g, by_a in curves.items()},
+    }
+    (out / "collapse.json").write_text(json.dumps(result, indent=1, default=float))
+    lines = [
+        "| response | abscissa | scatter about one curve | spread between groups at equal A | ratio |",
+        "|---|---|---|---|---|",
+    ]
+    for what, by_ab in quality.items():
+        for name, q in by_ab.items():
+            lines.append(
+                f"| {what.upper()} | {name} | {q['scatter']:.3f} | {q['spread_at_equal_A']:.3f} "
+                f"| {q['ratio']:.2f} |"
+            )
+    (out / "collapse.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    print(f"figure: {fig}; {len(info['ran'])} points run this call in {wall:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
