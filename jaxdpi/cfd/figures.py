@@ -15,9 +15,9 @@ def midplane_speed(params, state, path, title=None, points=None):
     drawn as green dots (projected onto x–z; the paper's carriers). Written atomically
     to ``path`` (PNG).
     """
-    import matplotlib
+    from jaxdpi._mpl import use_file_backend
 
-    matplotlib.use("Agg")
+    use_file_backend()
     import matplotlib.pyplot as plt
 
     from jaxdpi.cfd._diagnostics import cell_fields

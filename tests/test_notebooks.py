@@ -1,0 +1,92 @@
+"""Every notebook in ``notebooks/`` runs headless and is stored without outputs.
+
+Each ``notebooks/*.ipynb`` is picked up automatically (a new notebook is tested as soon as
+it lands) and executed top to bottom with nbclient in a fresh ``python3`` kernel of the
+current interpreter, with ``JAXDPI_NOTEBOOK_SMALL=1`` (the notebooks shrink their settings
+under it), the repository first on ``PYTHONPATH`` (so the kernel imports this checkout's
+``jaxdpi``) and a temporary working directory (whatever a notebook writes lands there).
+Any cell error fails the test, as does a cell running past ``CELL_TIMEOUT`` seconds.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+nbclient = pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+
+REPO = Path(__file__).resolve().parents[1]
+NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
+CELL_TIMEOUT = 300  # s, per cell (the slowest cell, the inhaler run, takes ~1-2 min)
+
+
+def _ids(paths):
+    return [p.stem for p in paths]
+
+
+def test_there_are_notebooks():
+    assert NOTEBOOKS, "no notebooks found in notebooks/"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=_ids(NOTEBOOKS))
+def test_notebook_is_stored_without_outputs(path):
+    nb = nbformat.read(path, as_version=4)
+    nbformat.validate(nb)
+    dirty = [
+        k
+        for k, cell in enumerate(nb.cells)
+        if cell.cell_type == "code" and (cell.get("outputs") or cell.get("execution_count"))
+    ]
+    assert not dirty, (
+        f"{path.name}: code cells {dirty} carry outputs or execution counts; clear them "
+        f"before committing (e.g. `jupyter nbconvert --clear-output --inplace {path.name}`)"
+    )
+    assert nb.cells and nb.cells[0].cell_type == "markdown", f"{path.name}: no markdown intro"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=_ids(NOTEBOOKS))
+def test_notebook_runs_headless(path, tmp_path, monkeypatch):
+    pythonpath = os.environ.get("PYTHONPATH")
+    monkeypatch.setenv("PYTHONPATH", str(REPO) + (os.pathsep + pythonpath if pythonpath else ""))
+    monkeypatch.setenv("JAXDPI_NOTEBOOK_SMALL", "1")
+    monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend, as users get
+    nb = nbformat.read(path, as_version=4)
+    client = nbclient.NotebookClient(
+        nb,
+        timeout=CELL_TIMEOUT,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(tmp_path)}},
+        allow_errors=False,
+    )
+    try:
+        client.execute()
+    except nbclient.exceptions.CellExecutionError as exc:
+        pytest.fail(f"{path.name}: a cell failed:\n{exc}", pytrace=False)
+    except nbclient.exceptions.CellTimeoutError as exc:
+        pytest.fail(f"{path.name}: a cell ran past {CELL_TIMEOUT} s:\n{exc}", pytrace=False)
+
+
+@pytest.mark.parametrize("mplbackend", [None, "svg"])
+def test_figure_modules_keep_a_backend_the_caller_chose(mplbackend, monkeypatch):
+    """jaxdpi's figure functions select Agg for file output, but not over a backend that
+    was chosen already (Jupyter's inline one via MPLBACKEND): notebooks keep inline plots."""
+    import subprocess
+    import sys
+
+    if mplbackend is None:
+        monkeypatch.delenv("MPLBACKEND", raising=False)
+    else:
+        monkeypatch.setenv("MPLBACKEND", mplbackend)
+    monkeypatch.setenv("PYTHONPATH", str(REPO))
+    code = (
+        "import matplotlib, jaxdpi.plot, jaxdpi.plot_pile\n"
+        "from jaxdpi.plot_inhaler import _plt\n"
+        "_plt()\n"
+        "print(matplotlib.get_backend().lower())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == (mplbackend or "agg")
