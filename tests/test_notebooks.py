@@ -21,7 +21,7 @@ pytest.importorskip("ipykernel")
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
-CELL_TIMEOUT = 300  # s, per cell (the slowest cell, the inhaler run, takes ~1-2 min)
+CELL_TIMEOUT = 600  # s, per cell (the slowest, the inhaler run, takes 2-5 min on a loaded 2-core CPU)
 
 
 def _ids(paths):
