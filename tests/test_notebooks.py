@@ -6,11 +6,15 @@ current interpreter, with ``JAXDPI_NOTEBOOK_SMALL=1`` (the notebooks shrink thei
 under it), the repository first on ``PYTHONPATH`` (so the kernel imports this checkout's
 ``jaxdpi``) and a temporary working directory (whatever a notebook writes lands there).
 Any cell error fails the test, as does a cell running past ``CELL_TIMEOUT`` seconds.
+The selected notebooks run in one go, two kernels at a time (``JAXDPI_NOTEBOOK_WORKERS``
+overrides), and each notebook's test reports its own result.
 """
 
 from __future__ import annotations
 
+import asyncio
 import os
+import time
 from pathlib import Path
 
 import pytest
@@ -21,7 +25,9 @@ pytest.importorskip("ipykernel")
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
-CELL_TIMEOUT = 600  # s, per cell (the slowest, the inhaler run, takes 2-5 min on a loaded 2-core CPU)
+CELL_TIMEOUT = (
+    600  # s, per cell (the slowest, the inhaler run, takes 2-5 min on a loaded 2-core CPU)
+)
 
 
 def _ids(paths):
@@ -48,26 +54,66 @@ def test_notebook_is_stored_without_outputs(path):
     assert nb.cells and nb.cells[0].cell_type == "markdown", f"{path.name}: no markdown intro"
 
 
+def _workers() -> int:
+    """Notebooks run at once: compiling (most of their time) is single-threaded, so two
+    kernels on a 2-core machine take about half the wall time of one after the other."""
+    env = os.environ.get("JAXDPI_NOTEBOOK_WORKERS")
+    return max(1, int(env)) if env else max(1, min(2, os.cpu_count() or 1))
+
+
+async def _run_all(paths, tmp_root: Path) -> dict:
+    """Execute ``paths`` (at most :func:`_workers` kernels at once); {path: error or None}."""
+    gate = asyncio.Semaphore(_workers())
+
+    async def one(path):
+        async with gate:
+            cwd = tmp_root / path.stem
+            cwd.mkdir()
+            nb = nbformat.read(path, as_version=4)
+            client = nbclient.NotebookClient(
+                nb,
+                timeout=CELL_TIMEOUT,
+                kernel_name="python3",
+                resources={"metadata": {"path": str(cwd)}},
+                allow_errors=False,
+            )
+            t0 = time.perf_counter()
+            try:
+                await client.async_execute()
+            except nbclient.exceptions.CellTimeoutError as exc:
+                return path, f"a cell ran past {CELL_TIMEOUT} s:\n{exc}"
+            except nbclient.exceptions.CellExecutionError as exc:
+                return path, f"a cell failed:\n{exc}"
+            finally:
+                print(f"{path.name}: {time.perf_counter() - t0:.0f} s")
+            return path, None
+
+    # the slowest first (most cells first as a proxy) so the last one to start is short
+    order = sorted(paths, key=lambda p: -len(nbformat.read(p, as_version=4).cells))
+    return dict(await asyncio.gather(*(one(p) for p in order)))
+
+
+@pytest.fixture(scope="module")
+def executed(request, tmp_path_factory):
+    """Run every notebook whose ``test_notebook_runs_headless`` case is selected, once."""
+    wanted = [
+        item.callspec.params["path"]
+        for item in request.session.items
+        if getattr(item, "originalname", "") == "test_notebook_runs_headless"
+    ]
+    with pytest.MonkeyPatch.context() as mp:
+        pythonpath = os.environ.get("PYTHONPATH")
+        mp.setenv("PYTHONPATH", str(REPO) + (os.pathsep + pythonpath if pythonpath else ""))
+        mp.setenv("JAXDPI_NOTEBOOK_SMALL", "1")
+        mp.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend, as users get
+        return asyncio.run(_run_all(wanted, tmp_path_factory.mktemp("notebooks")))
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=_ids(NOTEBOOKS))
-def test_notebook_runs_headless(path, tmp_path, monkeypatch):
-    pythonpath = os.environ.get("PYTHONPATH")
-    monkeypatch.setenv("PYTHONPATH", str(REPO) + (os.pathsep + pythonpath if pythonpath else ""))
-    monkeypatch.setenv("JAXDPI_NOTEBOOK_SMALL", "1")
-    monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend, as users get
-    nb = nbformat.read(path, as_version=4)
-    client = nbclient.NotebookClient(
-        nb,
-        timeout=CELL_TIMEOUT,
-        kernel_name="python3",
-        resources={"metadata": {"path": str(tmp_path)}},
-        allow_errors=False,
-    )
-    try:
-        client.execute()
-    except nbclient.exceptions.CellExecutionError as exc:
-        pytest.fail(f"{path.name}: a cell failed:\n{exc}", pytrace=False)
-    except nbclient.exceptions.CellTimeoutError as exc:
-        pytest.fail(f"{path.name}: a cell ran past {CELL_TIMEOUT} s:\n{exc}", pytrace=False)
+def test_notebook_runs_headless(path, executed):
+    error = executed[path]
+    if error:
+        pytest.fail(f"{path.name}: {error}", pytrace=False)
 
 
 @pytest.mark.parametrize("mplbackend", [None, "svg"])
