@@ -33,49 +33,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def group_curves(data):
-    """{label: {A: dict(x, df, df_std, fpf, fpf_std, v2)}} averaged over seeds and speeds."""
-    cells: dict = {}
-    for p, r in zip(data["points"], data["results"], strict=True):
-        c = cells.setdefault(p["label"], {}).setdefault(p["hamaker"], [])
-        c.append((float(r["cohesive_acceleration"]), float(r["df"]), float(r["fpf"]), p["speed"]))
-    out = {}
-    for label, by_a in cells.items():
-        out[label] = {}
-        for a, rows in sorted(by_a.items()):
-            rows = np.asarray(rows)
-            out[label][a] = {
-                "x": rows[0, 0],
-                "df": rows[:, 1].mean(),
-                "df_std": rows[:, 1].std(),
-                "fpf": rows[:, 2].mean(),
-                "fpf_std": rows[:, 2].std(),
-                "v2": np.mean(rows[:, 3] ** 2),
-                "n": len(rows),
-            }
-    return out
-
-
-def collapse_table(curves, carrier_diameter):
-    from jaxdpi.sweep import collapse_quality
-
-    flat = [(g, a, c) for g, by_a in curves.items() for a, c in by_a.items()]
-    groups = [g for g, _, _ in flat]
-    hamaker = np.array([a for _, a, _ in flat])
-    x = np.array([c["x"] for _, _, c in flat])
-    v2 = np.array([c["v2"] for _, _, c in flat])
-    abscissae = {
-        "A": hamaker,
-        "a_coh": x,
-        "a_coh / (v^2 / d_c)": x / (v2 / carrier_diameter),
-    }
-    out = {}
-    for what in ("df", "fpf"):
-        y = np.array([c[what] for _, _, c in flat])
-        out[what] = {name: collapse_quality(ab, y, groups, hamaker) for name, ab in abscissae.items()}
-    return out
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(ROOT / "examples" / "sweep_table6.toml"))
@@ -104,8 +61,8 @@ def main(argv=None) -> int:
         log=lambda m: print(m, file=sys.stderr, flush=True),
     )
     data = read_sweep(out / "sweep.h5")
-    curves = group_curves(data)
-    quality = collapse_table(curves, cfg["agglomerate"]["carrier_diameter"])
+    curves = sweep.collapse_curves(data["points"], data["results"])
+    quality = sweep.collapse_report(curves, cfg["agglomerate"]["carrier_diameter"])
     fig_groups = {
         g: tuple(
             np.array([c[k] for c in by_a.values()]) for k in ("x", "df", "df_std", "fpf", "fpf_std")
@@ -130,18 +87,9 @@ def main(argv=None) -> int:
         "curves": {g: {f"{a:.3g}": c for a, c in by_a.items()} for g, by_a in curves.items()},
     }
     (out / "collapse.json").write_text(json.dumps(result, indent=1, default=float))
-    lines = [
-        "| response | abscissa | scatter about one curve | spread between groups at equal A | ratio |",
-        "|---|---|---|---|---|",
-    ]
-    for what, by_ab in quality.items():
-        for name, q in by_ab.items():
-            lines.append(
-                f"| {what.upper()} | {name} | {q['scatter']:.3f} | {q['spread_at_equal_A']:.3f} "
-                f"| {q['ratio']:.2f} |"
-            )
-    (out / "collapse.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    table = sweep.collapse_markdown(quality)
+    (out / "collapse.md").write_text(table + "\n")
+    print(table)
     print(f"figure: {fig}; {len(info['ran'])} points run this call in {wall:.0f} s")
     return 0
 

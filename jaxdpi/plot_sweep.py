@@ -22,9 +22,9 @@ _LABELS = {
 
 
 def _plt():
-    import matplotlib
+    from jaxdpi._mpl import use_file_backend
 
-    matplotlib.use("Agg")
+    use_file_backend()
     import matplotlib.pyplot as plt
 
     return plt

@@ -47,13 +47,15 @@ class Axis(NamedTuple):
     integer: bool = False
 
 
-# name -> Axis. The microscale problem uses all but ``ramp`` (an inhaler inlet setting).
+# name -> Axis. The microscale problem uses all but ``ramp`` (an inhaler inlet setting),
+# the inhaler all but ``speed`` (an impact setting).
 AXES = {
     "hamaker": Axis("J", "Hamaker constant A, particle-particle"),
     "api_diameter": Axis("m", "API primary diameter (API count from sweep.mass_fraction)"),
     "api_density": Axis("kg/m^3", "API density"),
     "s_min": Axis("m", "minimum separation of the van der Waals law"),
     "speed": Axis("m/s", "normal impact speed (microscale)"),
+    "ramp": Axis("m/s^2", "inlet velocity ramp rate (inhaler; paper 150, 75 in Table 6 group 5)"),
     "factor": Axis("", "coarsening factor N (divides the API count)", integer=True),
     "seed": Axis("", "agglomerate formation seed", integer=True),
 }
@@ -210,6 +212,83 @@ def collapse_quality(abscissa, value, group, hamaker, increasing=False) -> dict:
     return {"scatter": scatter, "spread_at_equal_A": spread, "ratio": scatter / spread}
 
 
+def collapse_curves(points: list[dict], results: list[dict], by: str = "label") -> dict:
+    """Group curves of a collapse sweep, averaged over seeds and speeds.
+
+    Returns:
+        {group: {hamaker: {'x': abscissa (m/s^2), 'df', 'df_std', 'fpf', 'fpf_std',
+        'v2': mean squared impact speed (m^2/s^2; nan without speeds), 'n': points}}}
+        with each group's Hamaker constants in increasing order.
+    """
+    cells: dict = {}
+    for p, r in zip(points, results, strict=True):
+        c = cells.setdefault(p.get(by, ""), {}).setdefault(p["hamaker"], [])
+        c.append(
+            (
+                float(r["cohesive_acceleration"]),
+                float(r["df"]),
+                float(r["fpf"]),
+                float(p.get("speed", np.nan)),
+            )
+        )
+    out = {}
+    for group, by_a in cells.items():
+        out[group] = {}
+        for a, rows in sorted(by_a.items()):
+            rows = np.asarray(rows)
+            out[group][a] = {
+                "x": float(rows[0, 0]),
+                "df": float(rows[:, 1].mean()),
+                "df_std": float(rows[:, 1].std()),
+                "fpf": float(rows[:, 2].mean()),
+                "fpf_std": float(rows[:, 2].std()),
+                "v2": float(np.mean(rows[:, 3] ** 2)),
+                "n": len(rows),
+            }
+    return out
+
+
+def collapse_report(curves: dict, carrier_diameter: float | None = None) -> dict:
+    """:func:`collapse_quality` of DF and FPF against three abscissae: ``A`` (the
+    Hamaker constant alone: the null hypothesis), ``a_coh`` (the paper's cohesive
+    acceleration) and, when impact speeds are known, ``a_coh / (v^2 / d_c)`` (made
+    dimensionless with the impact's own deceleration scale, the microscale counterpart of
+    the paper's attempt with the ramp rate).
+
+    Returns {'df': {abscissa name: quality dict}, 'fpf': {...}}.
+    """
+    flat = [(g, a, c) for g, by_a in curves.items() for a, c in by_a.items()]
+    groups = [g for g, _, _ in flat]
+    hamaker = np.array([a for _, a, _ in flat])
+    x = np.array([c["x"] for _, _, c in flat])
+    v2 = np.array([c["v2"] for _, _, c in flat])
+    abscissae = {"A": hamaker, "a_coh": x}
+    if carrier_diameter is not None and np.all(np.isfinite(v2)):
+        abscissae["a_coh / (v^2 / d_c)"] = x / (v2 / carrier_diameter)
+    out = {}
+    for what in ("df", "fpf"):
+        y = np.array([c[what] for _, _, c in flat])
+        out[what] = {
+            name: collapse_quality(ab, y, groups, hamaker) for name, ab in abscissae.items()
+        }
+    return out
+
+
+def collapse_markdown(report: dict) -> str:
+    """A markdown table of :func:`collapse_report`."""
+    lines = [
+        "| response | abscissa | scatter about one curve | spread between groups at equal A | ratio |",
+        "|---|---|---|---|---|",
+    ]
+    for what, by_ab in report.items():
+        for name, q in by_ab.items():
+            lines.append(
+                f"| {what.upper()} | {name} | {q['scatter']:.3f} | {q['spread_at_equal_A']:.3f} "
+                f"| {q['ratio']:.2f} |"
+            )
+    return "\n".join(lines)
+
+
 # ------------------------------------------------------------------ the microscale problem
 class MicroscaleProblem:
     """Agglomerate impacts (paper section 3.1) as a sweep problem.
@@ -221,7 +300,7 @@ class MicroscaleProblem:
     """
 
     name = "microscale"
-    axes = tuple(AXES)
+    axes = tuple(a for a in AXES if a != "ramp")
 
     def __init__(self, cfg: dict):
         from jaxdpi.dem import DEMParams
@@ -247,7 +326,9 @@ class MicroscaleProblem:
             self.formation["insert_gap"] = tuple(self.formation["insert_gap"])
         self.time_step = sw.get("time_step", "fixed")
         if self.time_step not in ("fixed", "recommended"):
-            raise ValueError(f"sweep.time_step: {self.time_step!r}; choose 'fixed' or 'recommended'")
+            raise ValueError(
+                f"sweep.time_step: {self.time_step!r}; choose 'fixed' or 'recommended'"
+            )
         self.mass_fraction = sw.get("mass_fraction")
         self.representatives = sw.get("representatives")
         self._formed: dict = {}
@@ -432,7 +513,157 @@ class MicroscaleProblem:
         return out
 
 
-PROBLEMS = {"microscale": MicroscaleProblem}
+class InhalerProblem:
+    """The coupled screen-haler run (``jaxdpi inhaler``) as a sweep problem.
+
+    Each point is one complete inhaler run in ``workdir/points/<name>/`` (checkpoint,
+    results, figures; its configuration in ``points/<name>.toml``), run through the command's
+    own code, so an interrupted point resumes inside the run, from its last checkpoint.
+    Coupled runs are not batched yet: every point is a group of its own (a batch axis
+    over coupled states with their host-side list rebuilds is future work).
+
+    Axes: hamaker, s_min (params), api_diameter, api_density, factor (dose), ramp
+    (gas.ramp_rate), seed (run.seed). With ``sweep.mass_fraction`` the API per carrier
+    follow from the mass fraction (dose.api_per_carrier unset), as in Table 6.
+    Results per point: DF and FPF of the API that left (``df``, ``fpf``), of the whole
+    dose, the fraction of carriers out, and the abscissa with the real (unsoftened)
+    Hamaker law, as the paper quotes it.
+    """
+
+    name = "inhaler"
+    axes = tuple(a for a in AXES if a != "speed")
+    SECTIONS = ("dose", "params", "gas", "coupling", "run")
+    _WHERE = {
+        "hamaker": ("params", "hamaker"),
+        "s_min": ("params", "s_min"),
+        "api_diameter": ("dose", "api_diameter"),
+        "api_density": ("dose", "density_api"),
+        "factor": ("dose", "factor"),
+        "ramp": ("gas", "ramp_rate"),
+        "seed": ("run", "seed"),
+    }
+
+    def __init__(self, cfg: dict, workdir=None):
+        self.base = {s: dict(cfg[s]) for s in self.SECTIONS}
+        self.mass_fraction = cfg["sweep"].get("mass_fraction")
+        self.workdir = workdir
+        self._names: dict = {}
+
+    def base_point(self, cfg: dict) -> dict:
+        out = {}
+        for axis, (section, key) in self._WHERE.items():
+            value = cfg[section].get(key)
+            if value is not None:
+                out[axis] = value
+        return out
+
+    def config(self, point) -> dict:
+        """The inhaler configuration of a point (sections dose ... run)."""
+        cfg = {s: dict(v) for s, v in self.base.items()}
+        for axis, (section, key) in self._WHERE.items():
+            if axis in point:
+                cfg[section][key] = point[axis]
+        if self.mass_fraction is not None:
+            cfg["dose"]["mass_fraction"] = self.mass_fraction
+            cfg["dose"]["api_per_carrier"] = None
+        return cfg
+
+    def check(self, points) -> None:
+        from jaxdpi.cli import inhaler as cli_inhaler
+
+        if self.workdir is None:
+            raise ValueError("the inhaler problem needs a working folder (the sweep's --out)")
+        for k, p in enumerate(points):
+            cfg = self.config(p)
+            try:
+                cli_inhaler._dose(cfg)  # counts, factor divisibility
+                cli_inhaler._dem_params(cfg)
+            except ValueError as exc:
+                raise ValueError(f"sweep point {k} ({_short(p)}): {exc}") from None
+
+    def layout_key(self, point):
+        # one coupled run per group: the key is the point itself
+        return tuple(sorted((k, v) for k, v in point.items()))
+
+    @staticmethod
+    def describe(key) -> str:
+        return "inhaler run " + _short(dict(key))
+
+    def abscissa(self, point) -> float:
+        from jaxdpi.dem import DEMParams
+
+        cfg = self.config(point)
+        params = DEMParams.create(hamaker=cfg["params"]["hamaker"], s_min=cfg["params"]["s_min"])
+        return cohesive_acceleration(
+            params,
+            cfg["dose"]["carrier_diameter"],
+            cfg["dose"]["api_diameter"],
+            cfg["dose"]["density_api"],
+        )
+
+    def run_group(self, points, mesh=None, progress=False, label=None, names=None) -> list[dict]:
+        import argparse
+        import json
+        import os
+
+        from jaxdpi.cli import config as cli_config
+        from jaxdpi.cli import inhaler as cli_inhaler
+
+        out = []
+        for k, p in enumerate(points):
+            name = names[k] if names else f"point_{k}"
+            root = os.path.join(os.fspath(self.workdir), "points")
+            folder = os.path.join(root, name)
+            os.makedirs(root, exist_ok=True)
+            cfg_path = os.path.join(root, f"{name}.toml")
+            text = cli_config.to_toml(self.config(p), cli_inhaler.schema(), comments=False)
+            if not os.path.exists(cfg_path):
+                tmp = cfg_path + ".tmp"
+                with open(tmp, "w") as fh:
+                    fh.write(text)
+                os.replace(tmp, cfg_path)
+            resume = os.path.exists(os.path.join(folder, cli_inhaler.CHECKPOINT))
+            t0 = time.perf_counter()
+            args = argparse.Namespace(
+                config=cfg_path,
+                out=folder,
+                resume=resume,
+                quiet=not progress,
+                print_config=False,
+                compare=None,
+            )
+            if cli_inhaler.main(args) != 0:
+                raise RuntimeError(f"inhaler run of sweep point {name} failed")
+            with open(os.path.join(folder, "summary.json")) as fh:
+                summ = json.load(fh)
+
+            def num(key, summ=summ):
+                v = summ.get(key)  # null in summary.json: nothing to measure (e.g. none left)
+                return float("nan") if v is None else float(v)
+
+            out.append(
+                {
+                    "df": num("df_exit"),
+                    "fpf": num("fpf_exit"),
+                    "df_dose": num("df_dose"),
+                    "fpf_dose": num("fpf_dose"),
+                    "carrier_exited_fraction": num("carrier_exited_fraction"),
+                    "api_exited_fraction": num("api_exited_fraction"),
+                    "t_end": num("time"),
+                    "cohesive_acceleration": self.abscissa(p),
+                    "wall_time_s": time.perf_counter() - t0,
+                }
+            )
+        return out
+
+
+def _short(point) -> str:
+    return ", ".join(
+        f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in point.items()
+    )
+
+
+PROBLEMS = {"microscale": MicroscaleProblem, "inhaler": InhalerProblem}
 
 # per-point result fields: name -> (unit, meaning); size_fraction is (K,) per point
 RESULT_FIELDS = {
@@ -448,6 +679,10 @@ RESULT_FIELDS = {
     "dt": ("s", "DEM time step"),
     "cohesive_acceleration": ("m/s^2", "max carrier-API cohesive force per API mass"),
     "wall_time_s": ("s", "wall time of the point's group / points in it (compile included)"),
+    "df_dose": ("", "inhaler: DF of the whole dose, inside and out"),
+    "fpf_dose": ("", "inhaler: FPF of the whole dose"),
+    "carrier_exited_fraction": ("", "inhaler: fraction of carriers that left"),
+    "api_exited_fraction": ("", "inhaler: fraction of API primaries that left"),
 }
 
 
@@ -463,16 +698,27 @@ class Plan:
     labels: list | None
 
 
-def plan(cfg: dict) -> Plan:
-    """Validate a resolved sweep configuration and lay out its points and groups."""
+def plan(cfg: dict, workdir=None) -> Plan:
+    """Validate a resolved sweep configuration and lay out its points and groups.
+
+    ``workdir``: the sweep's output folder, for problems whose points are whole runs
+    with their own files (the inhaler)."""
     problem_name = cfg["sweep"]["problem"]
     if problem_name not in PROBLEMS:
         raise ValueError(f"sweep.problem: {problem_name!r}; choose from {sorted(PROBLEMS)}")
-    problem = PROBLEMS[problem_name](cfg)
+    cls = PROBLEMS[problem_name]
+    problem = cls(cfg, workdir=workdir) if problem_name == "inhaler" else cls(cfg)
     grid = {k: v for k, v in cfg.get("grid", {}).items() if v is not None}
     rows = {k: v for k, v in cfg.get("list", {}).items() if v is not None}
     if cfg["sweep"].get("representatives") is not None and ("factor" in grid or "factor" in rows):
         raise ValueError("give either sweep.representatives or a factor axis, not both")
+    foreign = sorted(set(grid) | (set(rows) - {"label"}))
+    foreign = [a for a in foreign if hasattr(problem, "axes") and a not in problem.axes]
+    if foreign:
+        raise ValueError(
+            f"axes {foreign} do not apply to the {problem_name} problem; "
+            f"its axes: {sorted(problem.axes)}"
+        )
     points = expand_points(grid, rows, problem.base_point(cfg))
     if not points:
         raise ValueError("the sweep has no points")
@@ -486,7 +732,7 @@ def plan(cfg: dict) -> Plan:
     return Plan(problem, points, point_names(len(points)), groups, swept_axes(grid, rows), labels)
 
 
-def run(cfg: dict, store, mesh=None, progress=True, log=print) -> dict:
+def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None) -> dict:
     """Run (or resume) a sweep; ``store`` keeps finished points.
 
     ``store`` has ``finished() -> set of point names`` and ``write_points(names,
@@ -496,7 +742,7 @@ def run(cfg: dict, store, mesh=None, progress=True, log=print) -> dict:
     Returns:
         {'ran': [point names], 'skipped': [point names], 'groups': int, 'wall_time_s'}.
     """
-    p = plan(cfg)
+    p = plan(cfg, workdir=workdir)
     done = store.finished()
     ran, skipped = [], []
     t0 = time.perf_counter()
@@ -508,8 +754,13 @@ def run(cfg: dict, store, mesh=None, progress=True, log=print) -> dict:
             log(f"{tag} {len(idx)} points finished earlier, skipped")
             continue
         tg = time.perf_counter()
+        kwargs = (
+            {"names": [p.names[i] for i in todo]}
+            if getattr(p.problem, "name", "") == "inhaler"
+            else {}
+        )
         results = p.problem.run_group(
-            [p.points[i] for i in todo], mesh=mesh, progress=progress, label=tag
+            [p.points[i] for i in todo], mesh=mesh, progress=progress, label=tag, **kwargs
         )
         store.write_points([p.names[i] for i in todo], [p.points[i] for i in todo], results)
         ran += [p.names[i] for i in todo]

@@ -22,6 +22,8 @@ DIFFUSION_MAX = 1.0 / 6.0  # ν Δt / h² bound of explicit 3-D diffusion (forwa
 # GAS_NOTES.md: max|u| 54–57 m/s at 30 m/s inlet, Courant ≤ 0.88 with Δt =
 # 0.45 h/U); the advisor is given twice the inlet speed as the flow's peak.
 JET_SPEED_FACTOR = 2.0
+# Smallest inlet speed [m/s] a screen-haler time step is designed for (see screen_haler).
+MIN_DESIGN_SPEED = 1.0
 MIN_CELLS_ACROSS = 8
 LPM = 1e-3 / 60.0  # m³/s per L/min
 # Penalisation time of partly solid faces, τ_w = min(a h²/ν, b h/U) (see
@@ -220,7 +222,8 @@ def screen_haler(
         ramp never sees the plateau speed: the time step is then set, and
         checked, for the largest inlet speed it reaches, min(rate · until,
         plateau) (a coupled run to 0.07 s at the paper's ramp reaches 35 % of
-        the plateau, so its step is ≈ 2.9× longer).
+        the plateau, so its step is ≈ 2.9× longer), but never for less than
+        ``MIN_DESIGN_SPEED`` (1 m/s; or the plateau if lower).
     Returns:
       :class:`GasParams`; the inlet speed is the plateau flow divided by the
       open area of the discrete inlet disk, so the inlet flux is exact.
@@ -266,6 +269,11 @@ def screen_haler(
     if until is not None:
         check_positive("until", until)
     reached = peak if until is None else min(peak, rate * until)
+    # A very short run reaches almost no inlet speed, and its step would then be set by
+    # diffusion alone (~2 ms at 0.5 mm); but settling particles and the start-up
+    # transient move the gas at ~0.1-1 m/s regardless (measured: Courant 1.38 at
+    # 0.33 m/s with a 2.1 ms step in a 0.1 ms coupled run). Design for >= 1 m/s.
+    reached = max(reached, min(peak, MIN_DESIGN_SPEED))
     jet = JET_SPEED_FACTOR * reached
     if dt is None:
         dt = 0.9 * safe_time_step(

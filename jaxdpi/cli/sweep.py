@@ -27,16 +27,26 @@ DEFAULT = {
 }
 
 
-def schema() -> Schema:
-    """The sweep schema: [sweep], [grid], [list], [output] and the microscale problem's
-    [agglomerate], [params], [impact], [formation] (its base configuration)."""
-    from jaxdpi.cli import microscale
+def schema(problem: str = "microscale") -> Schema:
+    """The sweep schema: [sweep], [grid], [list], [output] and the problem's own sections
+    (its base configuration): microscale [agglomerate], [params], [impact], [formation];
+    inhaler [dose], [params], [gas], [coupling], [run] (as `jaxdpi inhaler`)."""
+    from jaxdpi.cli import inhaler, microscale
     from jaxdpi.scenarios.microscale import TEST_TYPES
     from jaxdpi.sweep import AXES, PROBLEMS
 
-    base = microscale.schema()
+    if problem == "inhaler":
+        base = inhaler.schema()
+        sections = ("dose", "params", "gas", "coupling", "run")
+        names = PROBLEMS["inhaler"].axes
+    else:
+        base = microscale.schema()
+        sections = ("agglomerate", "params", "impact", "formation")
+        names = PROBLEMS["microscale"].axes
     axis_keys = {}
     for name, axis in AXES.items():
+        if name not in names:
+            continue
         t = list[int] if axis.integer else list[float]
         bounds = {"gt": 0} if not axis.integer else ({"ge": 1} if name == "factor" else {"ge": 0})
         axis_keys[name] = Key(None, t | None, axis.unit, axis.help, **bounds)
@@ -80,10 +90,7 @@ def schema() -> Schema:
         },
         "grid": axis_keys,
         "list": rows,
-        "agglomerate": base["agglomerate"],
-        "params": base["params"],
-        "impact": base["impact"],
-        "formation": base["formation"],
+        **{name: base[name] for name in sections},
         "output": {"figures": Key(True, bool, "", "write one figure per pair of swept axes")},
     }
 
@@ -126,10 +133,30 @@ def resolve_config(path=None) -> dict:
     from jaxdpi.cli import config
 
     user = {} if path is None else config.read_toml(path)
-    base = {k: dict(v) for k, v in DEFAULT.items()}
+    problem = problem_of(user)
+    base = {k: dict(v) for k, v in DEFAULT.items()} if problem == "microscale" else {}
     if "grid" in user or "list" in user:
         base.pop("grid", None)
-    return config.resolve(user, schema(), base, source=str(path) if path else "defaults")
+    source = str(path) if path else "defaults"
+    cfg = config.resolve(user, schema(problem), base, source=source)
+    for section, keys in schema(problem).items():  # unset keys explicit (TOML has no null)
+        for k in keys:
+            cfg[section].setdefault(k, None)
+    return cfg
+
+
+def problem_of(user: dict) -> str:
+    """The problem a user's tables name (default microscale), checked."""
+    from jaxdpi.cli.config import ConfigError
+    from jaxdpi.sweep import PROBLEMS
+
+    problem = user.get("sweep", {}).get("problem", "microscale")
+    if problem not in PROBLEMS:
+        raise ConfigError(
+            f"[sweep] problem: must be one of {', '.join(repr(p) for p in sorted(PROBLEMS))}, "
+            f"got {problem!r}"
+        )
+    return problem
 
 
 def main(args) -> int:
@@ -143,20 +170,24 @@ def main(args) -> int:
     cfg = resolve_config(args.config)
     if args.print_config:
         title = "jaxdpi sweep configuration (TOML). Every key is optional."
-        sys.stdout.write(config.to_toml(cfg, schema(), title=title))
+        sys.stdout.write(config.to_toml(cfg, schema(cfg["sweep"]["problem"]), title=title))
         return 0
-    plan = sweep.plan(cfg)  # validates every point before anything is written
+    problem = cfg["sweep"]["problem"]
+    out_dir = args.out
+    plan = sweep.plan(cfg, workdir=out_dir)  # validates every point before anything is written
     quiet = args.quiet
     log = (lambda m: None) if quiet else (lambda m: print(m, file=sys.stderr))
     out = check_writable(args.out)
-    text = config.to_toml(cfg, schema(), comments=False)
-    store = SweepFile(out / "sweep.h5", text, cfg["sweep"]["problem"], plan.points, plan.swept)
+    text = config.to_toml(cfg, schema(problem), comments=False)
+    store = SweepFile(out / "sweep.h5", text, problem, plan.points, plan.swept)
     mesh = local_mesh()
     log(
         f"sweep: {len(plan.points)} points in {len(plan.groups)} batched group(s), "
         f"{1 if mesh is None else mesh.devices.size} device(s); results {out / 'sweep.h5'}"
     )
-    info = sweep.run(cfg, store, mesh=mesh, progress=not (args.no_progress or quiet), log=log)
+    info = sweep.run(
+        cfg, store, mesh=mesh, progress=not (args.no_progress or quiet), log=log, workdir=out
+    )
     data = read_sweep(out / "sweep.h5")
     axes = (["label"] if plan.labels else []) + [a for a in plan.swept]
     rows = sweep.table(data["points"], data["results"], axes or ["hamaker"])

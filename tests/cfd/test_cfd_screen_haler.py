@@ -66,3 +66,33 @@ def test_grid_too_coarse_for_eight_cells_is_refused():
 def test_non_positive_flow_rate_is_refused(kwargs, name):
     with pytest.raises(ValueError, match=f"{name}=.* must be a positive number"):
         cfd.screen_haler(COARSE, **kwargs)
+
+
+def test_a_very_short_run_still_gets_a_step_for_one_metre_per_second():
+    """A coupled run of 0.1 ms reaches 0.015 m/s at the inlet; its step used to be set by
+    diffusion alone (2.1 ms at 0.5 mm), and settling particles then drove the gas to
+    Courant 1.38. The step is designed for at least MIN_DESIGN_SPEED (and unchanged for
+    runs that reach more)."""
+    from jaxdpi.cfd import safe_time_step
+
+    short = cfd.screen_haler(0.5e-3, until=1e-4)
+    floor = safe_time_step(
+        0.5e-3,
+        _setup.JET_SPEED_FACTOR * _setup.MIN_DESIGN_SPEED,
+        1.5e-5,
+        advection=short.config.advection,
+        time_scheme=short.config.time_scheme,
+    )
+    assert float(short.dt) == pytest.approx(0.9 * floor, rel=1e-12)
+    assert float(short.dt) < 1e-3
+    long = cfd.screen_haler(0.5e-3, until=0.07)
+    reached = 0.07 * float(long.inlet_rate)
+    assert reached > _setup.MIN_DESIGN_SPEED
+    expected = safe_time_step(
+        0.5e-3,
+        _setup.JET_SPEED_FACTOR * reached,
+        1.5e-5,
+        advection=long.config.advection,
+        time_scheme=long.config.time_scheme,
+    )
+    assert float(long.dt) == pytest.approx(0.9 * expected, rel=1e-12)
