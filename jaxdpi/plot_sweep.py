@@ -53,18 +53,33 @@ def _mean_by(points, results, x_axis, line_axis):
 
 
 def _panel(axes, series, x_axis, line_axis):
+    drawn = 0
     for line, (x, dfm, dfs, fpm, fps) in series.items():
         name = f"{line_axis} = {line:.3g}" if isinstance(line, float) else f"{line}"
+        ok = np.isfinite(dfm) & np.isfinite(fpm)  # NaN: nothing to measure (none left)
+        if not ok.any():
+            continue
+        x, dfm, dfs, fpm, fps = (a[ok] for a in (x, dfm, dfs, fpm, fps))
+        drawn += 1
         axes[0].errorbar(x, dfm, yerr=dfs, marker="o", capsize=3, label=name if line_axis else None)
         axes[1].errorbar(x, fpm, yerr=fps, marker="s", capsize=3, label=name if line_axis else None)
     for ax, what in zip(axes, ("DF", "FPF"), strict=True):
         ax.set_xlabel(_LABELS.get(x_axis, x_axis))
         ax.set_ylabel(what)
         ax.set_ylim(-0.02, 1.02)
-        if x_axis in _LOG_AXES:
+        if x_axis in _LOG_AXES and drawn:
             ax.set_xscale("log")
         ax.grid(alpha=0.3)
-    if line_axis:
+        if not drawn:
+            ax.text(
+                0.5,
+                0.5,
+                "no finite values\n(e.g. nothing left the inhaler)",
+                ha="center",
+                va="center",
+                transform=ax.transAxes,
+            )
+    if line_axis and drawn:
         axes[0].legend(fontsize=7)
 
 

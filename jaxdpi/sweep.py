@@ -544,7 +544,15 @@ class InhalerProblem:
     }
 
     def __init__(self, cfg: dict, workdir=None):
-        self.base = {s: dict(cfg[s]) for s in self.SECTIONS}
+        from jaxdpi.cli import inhaler as cli_inhaler
+
+        schema = cli_inhaler.schema()
+        # every key explicit (keys whose default is None are absent from a resolved TOML)
+        self.base = {s: {k: cfg.get(s, {}).get(k) for k in schema[s]} for s in self.SECTIONS}
+        for s in self.SECTIONS:
+            for k, key in schema[s].items():
+                if k not in cfg.get(s, {}):
+                    self.base[s][k] = key.default
         self.mass_fraction = cfg["sweep"].get("mass_fraction")
         self.workdir = workdir
         self._names: dict = {}

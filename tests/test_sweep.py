@@ -326,3 +326,93 @@ def test_cli_sweep_refuses_bad_configs_before_writing(tmp_path, capsys):
         assert cli(["sweep", "--config", str(cfg), "--out", str(out)]) == 2
         assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ the inhaler problem
+def _inhaler_cfg(text):
+    import tomllib
+
+    from jaxdpi.cli import config
+    from jaxdpi.cli.sweep import schema
+
+    return config.resolve(tomllib.loads(text), schema("inhaler"))
+
+
+def test_inhaler_points_map_the_axes_onto_the_inhaler_configuration(tmp_path):
+    cfg = _inhaler_cfg(
+        '[sweep]\nproblem = "inhaler"\nmass_fraction = 0.045\n'
+        "[list]\nramp = [150.0, 75.0]\n[grid]\nhamaker = [1e-20, 1e-19]\nseed = [0, 1]\n"
+        "[dose]\nfactor = 3\n"
+    )
+    p = sweep.plan(cfg, workdir=tmp_path)
+    assert len(p.points) == 8 and len(p.groups) == 8  # coupled runs are one per group
+    c = p.problem.config(p.points[-1])
+    assert c["gas"]["ramp_rate"] == 75.0 and c["params"]["hamaker"] == 1e-19
+    assert c["run"]["seed"] == 1 and c["dose"]["api_per_carrier"] is None
+    assert c["dose"]["mass_fraction"] == 0.045
+    # the abscissa is the real material's (the paper's), not the softened law's
+    assert p.problem.abscissa(p.points[-1]) == pytest.approx(
+        sweep.cohesive_acceleration(DEMParams.create(hamaker=1e-19), 70e-6, 5e-6, 1520.0)
+    )
+    with pytest.raises(ValueError, match="unknown key 'speed' in \\[grid\\]"):
+        _inhaler_cfg('[sweep]\nproblem = "inhaler"\n[grid]\nspeed = [1.0]\n')
+    unchecked = dict(cfg, grid={"speed": [1.0]}, list={})  # a library user's own dict
+    with pytest.raises(ValueError, match="do not apply to the inhaler"):
+        sweep.plan(unchecked, workdir=tmp_path)
+    bad = _inhaler_cfg(
+        '[sweep]\nproblem = "inhaler"\nmass_fraction = 0.045\n[grid]\nfactor = [10]\n'
+    )
+    with pytest.raises(ValueError, match="sweep point 0"):
+        sweep.plan(bad, workdir=tmp_path)
+
+
+def test_inhaler_points_run_through_the_inhaler_command_and_resume_inside(tmp_path, monkeypatch):
+    """The plumbing (per-point config, --resume when the point has a checkpoint, the
+    summary read back); the inhaler run itself is replaced by a recorder here and run
+    for real by the slow test below and the inhaler notebook."""
+    from jaxdpi.cli import inhaler as cli_inhaler
+
+    calls = []
+
+    def fake_main(args):
+        calls.append(args)
+        import tomllib
+
+        cfg = tomllib.loads(open(args.config).read())
+        os.makedirs(args.out, exist_ok=True)
+        a = cfg["params"]["hamaker"]
+        summary = {"df_exit": a * 1e19, "fpf_exit": None, "carrier_exited_fraction": 0.5}
+        with open(os.path.join(args.out, "summary.json"), "w") as fh:
+            json.dump(summary, fh)
+        open(os.path.join(args.out, cli_inhaler.CHECKPOINT), "w").close()
+        return 0
+
+    monkeypatch.setattr(cli_inhaler, "main", fake_main)
+    cfg = _inhaler_cfg('[sweep]\nproblem = "inhaler"\n[grid]\nhamaker = [1e-20, 1e-19]\n')
+    p = sweep.plan(cfg, workdir=tmp_path)
+    names = p.names
+    r = p.problem.run_group(p.points, names=names)
+    assert [x["df"] for x in r] == [pytest.approx(0.1), pytest.approx(1.0)]
+    assert np.isnan(r[0]["fpf"]) and r[0]["carrier_exited_fraction"] == 0.5
+    assert [c.resume for c in calls] == [False, False]
+    assert (tmp_path / "points" / f"{names[0]}.toml").exists()
+    p.problem.run_group(p.points[:1], names=names[:1])
+    assert calls[-1].resume is True and calls[-1].out.endswith(names[0])
+
+
+@pytest.mark.slow
+def test_inhaler_sweep_of_two_tiny_runs(tmp_path, capsys):
+    """Two real 3-carrier, 0.1 ms coupled runs through `jaxdpi sweep` (about 3 min)."""
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(
+        '[sweep]\nproblem = "inhaler"\n[grid]\nhamaker = [1e-20, 1e-19]\n'
+        "[dose]\nn_carriers = 3\n[run]\nend_time = 1e-4\noutput_interval = 5e-5\n"
+        "settle_time = 2e-4\n"
+    )
+    out = tmp_path / "out"
+    assert cli(["sweep", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    data = read_sweep(out / "sweep.h5")
+    assert len(data["points"]) == 2
+    for r in data["results"]:
+        assert 0 <= r["carrier_exited_fraction"] <= 1
+    assert (out / "points" / "p00001" / "inhaler.h5").exists()
