@@ -754,26 +754,37 @@ def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None) -> 
     done = store.finished()
     ran, skipped = [], []
     t0 = time.perf_counter()
-    for k, (key, idx) in enumerate(p.groups.items()):
-        todo = [i for i in idx if p.names[i] not in done]
-        skipped += [p.names[i] for i in idx if p.names[i] in done]
-        tag = f"[group {k + 1}/{len(p.groups)}]"
-        if not todo:
-            log(f"{tag} {len(idx)} points finished earlier, skipped")
-            continue
-        tg = time.perf_counter()
-        kwargs = (
-            {"names": [p.names[i] for i in todo]}
-            if getattr(p.problem, "name", "") == "inhaler"
-            else {}
+    k = 0
+    try:
+        for k, (key, idx) in enumerate(p.groups.items()):
+            todo = [i for i in idx if p.names[i] not in done]
+            skipped += [p.names[i] for i in idx if p.names[i] in done]
+            tag = f"[group {k + 1}/{len(p.groups)}]"
+            if not todo:
+                log(f"{tag} {len(idx)} points finished earlier, skipped")
+                continue
+            tg = time.perf_counter()
+            kwargs = (
+                {"names": [p.names[i] for i in todo]}
+                if getattr(p.problem, "name", "") == "inhaler"
+                else {}
+            )
+            results = p.problem.run_group(
+                [p.points[i] for i in todo], mesh=mesh, progress=progress, label=tag, **kwargs
+            )
+            store.write_points([p.names[i] for i in todo], [p.points[i] for i in todo], results)
+            ran += [p.names[i] for i in todo]
+            what = p.problem.describe(key) if hasattr(p.problem, "describe") else str(key)
+            log(f"{tag} {len(todo)} points ({what}) done in {time.perf_counter() - tg:.1f} s")
+    except KeyboardInterrupt:
+        from jaxdpi.runner import Interrupted
+
+        exc = Interrupted("sweep", k, len(p.groups), k)
+        exc.detail = (
+            f"interrupted in group {k + 1}/{len(p.groups)}; {len(store.finished())} finished "
+            "points are saved, rerun the same command to resume"
         )
-        results = p.problem.run_group(
-            [p.points[i] for i in todo], mesh=mesh, progress=progress, label=tag, **kwargs
-        )
-        store.write_points([p.names[i] for i in todo], [p.points[i] for i in todo], results)
-        ran += [p.names[i] for i in todo]
-        what = p.problem.describe(key) if hasattr(p.problem, "describe") else str(key)
-        log(f"{tag} {len(todo)} points ({what}) done in {time.perf_counter() - tg:.1f} s")
+        raise exc from None
     return {
         "ran": ran,
         "skipped": skipped,
