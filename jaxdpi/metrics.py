@@ -306,3 +306,105 @@ def cluster_sizes(labels, species, active=None):
     is_api = (species == mat.API) & active
     members = jax.ops.segment_sum(is_api.astype(jnp.int32), labels, num_segments=n)
     return members[labels]
+
+
+class SmoothDispersion(NamedTuple):
+    """Smooth surrogates of one configuration (fractions of API primaries).
+
+    Attributes:
+        df: () smooth DF. fpf: () smooth FPF.
+        attached: (N,) soft attachment p_i in [0, 1] of each API to a carrier (0 for
+            carriers). fine: (N,) soft indicator of a released fine API.
+    """
+
+    df: jnp.ndarray
+    fpf: jnp.ndarray
+    attached: jnp.ndarray
+    fine: jnp.ndarray
+
+
+@functools.partial(jax.jit, static_argnames=("squarings",))
+def smooth_dispersion(
+    x,
+    radius,
+    species,
+    primaries,
+    width,
+    active=None,
+    link_gap=LINK_GAP,
+    cutoff=DEFAULT_CUTOFF,
+    offset=4.0,
+    squarings=None,
+):
+    """Differentiable surrogates of DF and FPF whose limit as ``width -> 0`` is the count.
+
+    Soft links. Each pair gets ``a_ij = sigmoid((g0 - gap_ij) / width)`` with midpoint
+    ``g0 = link_gap + offset * width`` (m). The offset keeps touching particles (gap
+    about minus the ~1 nm cohesive overlap) clearly linked at practical widths
+    (sigmoid(4) = 0.982); it vanishes with the width, so the hard test
+    ``gap < link_gap`` is recovered.
+
+    Soft clusters. ``R`` is the soft reachability between API through API chains: start
+    from ``max(I, a)`` on API pairs and square it in the max-product semiring,
+    ``R <- max(R, max_k R_ik R_kj)``, ``squarings`` times (each doubles the chain length
+    followed; default ceil(log2 N), i.e. every chain). With 0/1 links this is exactly
+    the connected-component relation of :func:`cluster_labels`.
+
+    * attachment ``p_i = max_j R_ij c_j``, with ``c_j`` the soft link of API j to any
+      carrier: an API is attached when a chain of API leads to a carrier;
+    * soft cluster volume ``V_i = sum_j R_ij (2 r_j)^3`` over API j (i included);
+    * fine ``f_i = (1 - p_i) sigmoid((V_mid - V_i) / (v (width / d)))`` where ``d`` is
+      the largest simulated API diameter, ``v = d^3`` and ``V_mid = (n_max + 1/2) v``,
+      ``n_max`` being the number of such API whose volume-equivalent diameter is still
+      within ``cutoff`` (1 for 5 um API and a 5 um cut-off, 15 for 2 um API). The size
+      step is half-way between the allowed and the first forbidden cluster, and its
+      width (in API counts) ``width / d`` vanishes with the gap width, so for API of one
+      size (every jaxdpi scenario) the limit is exactly :func:`dispersion`'s FPF.
+
+    DF_s = sum_i w_i (1 - p_i) / sum_i w_i, FPF_s = sum_i w_i f_i / sum_i w_i over API
+    (w = primaries). Both tested against :func:`dispersion` as the width goes to 0
+    (tests/test_calibrate.py). Cost: O(N^3) per squaring (dense), for microscale systems.
+
+    Args:
+        x: (N, 3) positions (m). radius: (N,) m. species: (N,) int. primaries: (N,).
+        width: sigmoid transition width (m), > 0 (traced: changing it does not recompile).
+        active: (N,) bool or None (inactive particles are left out).
+        link_gap: contact criterion (m). cutoff: FPF cut-off diameter (m).
+        offset: midpoint shift in widths (>= 0).
+        squarings: static int or None (ceil(log2 N)).
+
+    Returns:
+        :class:`SmoothDispersion`.
+    """
+    n = x.shape[0]
+    active = jnp.ones(n, bool) if active is None else active
+    is_api = (species == mat.API) & active
+    is_carrier = (species == mat.CARRIER) & active
+    gap = pair_gaps(x, radius)
+    finite = jnp.isfinite(gap)
+    mid = link_gap + offset * width
+    link = jax.nn.sigmoid((mid - jnp.where(finite, gap, 0.0)) / width)
+    link = jnp.where(finite, link, 0.0)
+    to_carrier = jnp.max(jnp.where(is_carrier[None, :], link, 0.0), axis=1)
+    both_api = is_api[:, None] & is_api[None, :]
+    reach = jnp.where(both_api, link, 0.0)
+    reach = jnp.maximum(reach, jnp.diag(is_api.astype(x.dtype)))
+    k = max(1, (n - 1).bit_length()) if squarings is None else int(squarings)
+    for _ in range(k):
+        reach = jnp.maximum(reach, jnp.max(reach[:, :, None] * reach[None, :, :], axis=1))
+    attached = jnp.where(is_api, jnp.max(reach * to_carrier[None, :], axis=1), 0.0)
+    d_api = 2.0 * jnp.max(jnp.where(is_api, radius, 0.0))
+    d_safe = jnp.where(d_api > 0, d_api, 1.0)
+    unit = d_safe**3
+    vol = jnp.sum(reach * jnp.where(is_api, (2.0 * radius) ** 3, 0.0)[None, :], axis=1)
+    n_max = jnp.floor((cutoff * (1.0 + _CUTOFF_SLACK)) ** 3 / unit * (1.0 + 1e-12))
+    size_ok = jax.nn.sigmoid(((n_max + 0.5) * unit - vol) / (unit * width / d_safe))
+    fine = jnp.where(is_api, (1.0 - attached) * size_ok, 0.0)
+    w = jnp.where(is_api, primaries, 0.0)
+    total = jnp.maximum(jnp.sum(w), 1e-300)
+    return SmoothDispersion(
+        df=jnp.sum(w * (1.0 - attached)) / total,
+        fpf=jnp.sum(w * fine) / total,
+        attached=attached,
+        fine=fine,
+    )
