@@ -31,6 +31,7 @@ SUBCOMMANDS = {
     "microscale": "jaxdpi.cli.microscale",
     "gas": "jaxdpi.cli.gas",
     "inhaler": "jaxdpi.cli.inhaler",
+    "fit": "jaxdpi.cli.fit",
 }
 
 
