@@ -17,6 +17,10 @@ fixed number of steps in ONE compiled, ``vmap``-ed call with ``hamaker = exp(log
   (``mode='reverse'``, ``jax.checkpoint`` per chunk) is there for many-parameter fits.
   The jvp also gives every member's derivative at once, which is what the
   gradient-variance study (experiments/fit_gradient_variance.py) needs.
+* Rolling friction: use ``epsd2`` (or none) in differentiated runs. The default ``cdt``
+  torque points along omega_rel / |omega_rel|, which is singular for API at rest on the
+  carrier: measured d FPF_s / d ln A = 4.7e7 at 10x A where nothing breaks (epsd2:
+  -1.9e-4), with surrogate values equal to 1e-4 (experiments/FIT_NOTES.md).
 * The agglomerates are fixed configurations (formed or placed at a reference A); only
   the impact sees exp(log_a). A different A starts the contacts slightly out of
   equilibrium (overlap ~ A^(2/3), about 1 nm at 1e-19 J); the synthetic targets of the
@@ -57,9 +61,10 @@ from jaxdpi.scenarios.impact import ImpactSpec, wall_impact_particles
 QUANTITIES = ("fpf", "df")
 MODES = ("forward", "reverse")
 # Measured cost of one value+derivative call in forward-run equivalents (jvp / plain
-# forward wall time, this machine; see experiments/FIT_NOTES.md). Used only to report
-# the fit's cost; :func:`fit_hamaker` also returns the measured wall times.
-JVP_COST = 2.0
+# forward wall time: 2.7 for 2 members x 1000 steps on the 2-core CPU, see
+# experiments/FIT_NOTES.md). Used only to report the fit's cost; :func:`fit_hamaker`
+# also returns the measured wall time.
+JVP_COST = 2.7
 
 
 class ImpactBatch(NamedTuple):
@@ -476,8 +481,9 @@ class FitResult(NamedTuple):
     Attributes:
         log_a: fitted natural log of A (J). hamaker: exp(log_a) (J).
         converged: the stopping rule held before ``max_iter``.
-        iterations: value+derivative calls made.
-        forward_equivalents: iterations x the cost of one call in forward runs
+        iterations: optimiser steps. evaluations: value+derivative calls made (a step
+            that does not move, as the sign step's after a crossing, reuses the last).
+        forward_equivalents: evaluations x the cost of one call in forward runs
             (``JVP_COST`` forward mode, 3 reverse mode).
         seconds: wall time (s) of the calls (compile included in the first).
         history: dict of (iterations,) arrays 'log_a', 'value', 'grad', 'loss'.
@@ -487,6 +493,7 @@ class FitResult(NamedTuple):
     hamaker: float
     converged: bool
     iterations: int
+    evaluations: int
     forward_equivalents: float
     seconds: float
     history: dict
@@ -540,10 +547,13 @@ def fit_hamaker(
     opt_state = optimizer.init(x)
     hist = {"log_a": [], "value": [], "grad": [], "loss": []}
     quiet, converged, t0 = 0, False, time.perf_counter()
+    s, at, evaluations = None, None, 0
     for k in range(int(max_iter)):
-        s = batch_surrogate(
-            batch, x, n_steps, width=width, quantity=quantity, derivative=mode, **surrogate_kw
-        )
+        if at is None or float(x) != at:  # a step that did not move (sign step) costs nothing
+            s = batch_surrogate(
+                batch, x, n_steps, width=width, quantity=quantity, derivative=mode, **surrogate_kw
+            )
+            at, evaluations = float(x), evaluations + 1
         resid = s.value - float(target)
         loss, g = resid**2, 2.0 * resid * s.grad
         for key, v in zip(hist, (float(x), s.value, s.grad, loss)):
@@ -557,14 +567,14 @@ def fit_hamaker(
         if quiet >= patience:
             converged = True
             break
-    n = len(hist["loss"])
     per_call = JVP_COST if mode == "forward" else 3.0
     return FitResult(
         log_a=float(x),
         hamaker=float(np.exp(float(x))),
         converged=converged,
-        iterations=n,
-        forward_equivalents=n * per_call,
+        iterations=len(hist["loss"]),
+        evaluations=evaluations,
+        forward_equivalents=evaluations * per_call,
         seconds=time.perf_counter() - t0,
         history={key: np.asarray(v) for key, v in hist.items()},
     )

@@ -125,7 +125,8 @@ def test_fit_recovers_a_known_hamaker_constant(batch, start):
     )
     assert res.converged, res.history
     assert res.hamaker == pytest.approx(a_true, rel=0.05), np.exp(res.history["log_a"])
-    assert res.iterations == len(res.history["loss"]) and res.forward_equivalents > 0
+    assert res.iterations == len(res.history["loss"]) >= res.evaluations
+    assert res.forward_equivalents == pytest.approx(res.evaluations * cal.JVP_COST)
 
 
 def test_sign_step_halves_at_each_crossing():
@@ -191,7 +192,7 @@ rolling_model = "epsd2"
 [surrogate]
 width = {WIDTH!r}
 [fit]
-target = 0.2
+target_hamaker = 2e-19
 hamaker0 = 1e-19
 max_iter = 3
 """
@@ -203,7 +204,8 @@ max_iter = 3
     res = json.loads((out_dir / "fit.json").read_text())
     assert res["iterations"] == len(res["history"]["loss"]) <= 3
     assert res["history"]["hamaker_J"][0] == pytest.approx(1e-19)
-    assert math.isfinite(res["hamaker_J"]) and res["target"] == 0.2
+    assert math.isfinite(res["hamaker_J"]) and "2e-19" in res["target_source"]
+    assert 0 < res["target"] < 1 and res["history"]["value"][0] != res["target"]
     assert res["config"]["surrogate"]["width"] == WIDTH
     assert tomllib.loads((out_dir / "config.toml").read_text())["fit"]["max_iter"] == 3
     assert sorted(p.name for p in out_dir.iterdir()) == ["config.toml", "fit.json"]

@@ -85,9 +85,9 @@ def schema() -> Schema:
         "fit": {
             "target": k(None, float | None, "", "target surrogate value", ge=0, le=1),
             "target_hamaker": k(
-                1e-19, float, "J", "make the target at this A (used when target is unset)", **pos
+                2e-19, float, "J", "make the target at this A (used when target is unset)", **pos
             ),
-            "hamaker0": k(1e-18, float, "J", "starting Hamaker constant", **pos),
+            "hamaker0": k(2e-18, float, "J", "starting Hamaker constant", **pos),
             "optimizer": k("rprop", str, "", "optax optimiser", choices=("rprop", "adam")),
             "learning_rate": k(0.5, float, "", "initial step in ln A (rprop) or Adam step", **pos),
             "max_iter": k(60, int, "", "largest number of iterations", ge=1),
@@ -95,7 +95,7 @@ def schema() -> Schema:
             "mode": k("forward", str, "", "derivative mode", choices=("forward", "reverse")),
             "compare_root": k(False, bool, "", "also solve by Brent's method on bracket"),
             "bracket": k(
-                [1e-20, 1e-18], tuple[float, float], "J", "root-finder bracket [lo, hi]", **pos
+                [2e-20, 2e-18], tuple[float, float], "J", "root-finder bracket [lo, hi]", **pos
             ),
         },
     }
@@ -109,8 +109,8 @@ def add_parser(subparsers):
             "Fit ln A so that the batch mean of a smooth FPF (or DF) surrogate of "
             "agglomerate-wall impacts (a batch of seeds x impact speeds, one compiled "
             "call per iteration, forward-mode derivatives) matches a target. The default "
-            "is an identifiability check: the target is made at A = 1e-19 J and the fit "
-            "starts at 1e-18 J (about 1 min on a 2-core CPU). Results: OUT/fit.json."
+            "is an identifiability check: the target is made at A = 2e-19 J and the fit "
+            "starts at 2e-18 J (about 1 min on a 2-core CPU). Results: OUT/fit.json."
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="Configuration: sections [agglomerate] [impact] [params] [surrogate] [fit]; "
@@ -236,7 +236,7 @@ def run(cfg: dict, log=lambda m: None) -> dict:
         f"{n_steps} steps of {imp['dt']:.3g} s (window {n_steps * imp['dt'] * 1e6:.3g} us), "
         f"surrogate {q} width {sur['width']:.3g} m"
     )
-    if fit["target"] is not None:
+    if fit.get("target") is not None:
         target, source = float(fit["target"]), "given"
     else:
         s = cal.batch_surrogate(
@@ -266,7 +266,8 @@ def run(cfg: dict, log=lambda m: None) -> dict:
     )
     log(
         f"[fit] {'converged' if res.converged else 'NOT converged'}: A = {res.hamaker:.6g} J "
-        f"after {res.iterations} iterations ({res.forward_equivalents:.0f} forward-run "
+        f"after {res.iterations} iterations, {res.evaluations} evaluations "
+        f"({res.forward_equivalents:.0f} forward-run "
         f"equivalents, {res.seconds:.1f} s)"
     )
     summary = {
@@ -274,6 +275,7 @@ def run(cfg: dict, log=lambda m: None) -> dict:
         "log_hamaker": res.log_a,
         "converged": res.converged,
         "iterations": res.iterations,
+        "evaluations": res.evaluations,
         "forward_equivalents": res.forward_equivalents,
         "fit_seconds": res.seconds,
         "target": target,
