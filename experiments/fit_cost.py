@@ -1,4 +1,5 @@
-"""Cost of recovering a known Hamaker constant: optax fits (sign step, Adam) from 10x
+"""Cost of recovering a known Hamaker constant: optax fits (sign step and Adam on the
+jvp derivative, sign step on the smoothed-in-parameter FD with h = 0.05) from 10x
 and 0.1x A_true against Brent's method on the bracket [A_true/10, 10 A_true], in
 forward-run equivalents, on the microscale agglomerate-wall impact.
 
@@ -55,7 +56,9 @@ def main():
     )
     print(f"forward {t_fwd:.3f} s/call, jvp {t_jvp:.3f} s/call: jvp = {ratio:.2f} forward runs")
     target = cal.batch_surrogate(batch, la, n, width=w).value
-    for opt, lr in (("rprop", 0.5), ("adam", 0.3)):
+    runs = (("rprop", 0.5, "forward", ratio), ("adam", 0.3, "forward", ratio))
+    runs += (("rprop", 0.5, "smoothed", 2.0),)
+    for opt, lr, mode, cost in runs:
         for start in (10.0, 0.1):
             r = cal.fit_hamaker(
                 batch,
@@ -67,11 +70,13 @@ def main():
                 learning_rate=lr,
                 xtol=args.xtol,
                 max_iter=150,
+                mode=mode,
+                smoothing=0.05,
             )
             print(
-                f"{opt:5s} from {start:4}x: A/A_true = {r.hamaker / a_true:.4f}, "
+                f"{opt:5s} {mode:8s} from {start:4}x: A/A_true = {r.hamaker / a_true:.4f}, "
                 f"{'converged' if r.converged else 'NOT converged'} in {r.iterations} "
-                f"iterations, {r.evaluations} evaluations = {r.evaluations * ratio:.1f} "
+                f"iterations, {r.evaluations} evaluations = {r.evaluations * cost:.1f} "
                 f"forward-run equivalents ({r.seconds:.1f} s)"
             )
     r = cal.bracket_root(

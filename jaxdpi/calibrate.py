@@ -59,7 +59,8 @@ from jaxdpi.scenarios.agglomerate import AgglomerateSpec, formation_params, inse
 from jaxdpi.scenarios.impact import ImpactSpec, wall_impact_particles
 
 QUANTITIES = ("fpf", "df")
-MODES = ("forward", "reverse")
+MODES = ("forward", "reverse")  # derivative modes of batch_surrogate
+FIT_MODES = MODES + ("smoothed",)  # fit_hamaker also takes the smoothed-in-parameter FD
 # Measured cost of one value+derivative call in forward-run equivalents (jvp / plain
 # forward wall time: 2.7 for 2 members x 1000 steps on the 2-core CPU, see
 # experiments/FIT_NOTES.md). Used only to report the fit's cost; :func:`fit_hamaker`
@@ -414,6 +415,27 @@ def batch_surrogate(
     return Surrogate(float(np.mean(vals)), vals, grad, mgrad)
 
 
+def smoothed_surrogate(
+    batch: ImpactBatch, log_a, n_steps: int, *, width: float, h: float = 0.2, **kw
+) -> Surrogate:
+    """Smoothed-in-parameter estimate from two forward runs at ln A +- h.
+
+    Value (s(ln A + h) + s(ln A - h)) / 2 and derivative (s(ln A + h) - s(ln A - h)) / 2h:
+    the value and slope (to O(h^2)) of the surrogate averaged over a box of half-width h
+    in ln A. Unlike the tangent it sees the jumps of a count-like surrogate (narrow
+    width, long window), where the tangent is ~0, and it does not inherit the chaotic
+    growth of the tangent over long windows (measured: experiments/FIT_NOTES.md). Cost:
+    2 forward runs (a jvp costs 2.7). Per-member derivatives are returned too.
+    """
+    if not h > 0:
+        raise ValueError(f"h (half-step in ln A) must be > 0, got {h}")
+    up = batch_surrogate(batch, log_a + h, n_steps, width=width, derivative=None, **kw)
+    dn = batch_surrogate(batch, log_a - h, n_steps, width=width, derivative=None, **kw)
+    members = 0.5 * (up.members + dn.members)
+    mgrad = (up.members - dn.members) / (2.0 * h)
+    return Surrogate(float(np.mean(members)), members, float(np.mean(mgrad)), mgrad)
+
+
 # ------------------------------------------------------------------------------ fits
 OPTIMIZERS = ("rprop", "adam")
 
@@ -484,7 +506,7 @@ class FitResult(NamedTuple):
         iterations: optimiser steps. evaluations: value+derivative calls made (a step
             that does not move, as the sign step's after a crossing, reuses the last).
         forward_equivalents: evaluations x the cost of one call in forward runs
-            (``JVP_COST`` forward mode, 3 reverse mode).
+            (``JVP_COST`` forward mode, 3 reverse mode, 2 smoothed).
         seconds: wall time (s) of the calls (compile included in the first).
         history: dict of (iterations,) arrays 'log_a', 'value', 'grad', 'loss'.
     """
@@ -513,6 +535,7 @@ def fit_hamaker(
     xtol: float = 0.01,
     patience: int = 2,
     mode: str = "forward",
+    smoothing: float = 0.2,
     callback=None,
     **surrogate_kw,
 ) -> FitResult:
@@ -531,14 +554,21 @@ def fit_hamaker(
         optimizer: 'rprop', 'adam' or an ``optax.GradientTransformation``.
         learning_rate: initial step (rprop) or Adam step size, in log A.
         max_iter: largest number of iterations. xtol, patience: stopping rule.
-        mode: derivative mode, 'forward' (jvp) or 'reverse'.
+        mode: 'forward' (jvp), 'reverse' (grad) or 'smoothed'
+            (:func:`smoothed_surrogate`: forward runs at log A +- ``smoothing``; the
+            estimator for windows where the tangent is useless, experiments/FIT_NOTES.md).
+        smoothing: half-step h in ln A of the 'smoothed' mode.
         callback: called as callback(k, log_a, value, grad, loss) after each call.
         surrogate_kw: offset, link_gap, cutoff, chunk for :func:`batch_surrogate`.
 
     Returns:
         :class:`FitResult`.
     """
-    _check_quantity(quantity, mode)
+    if mode not in FIT_MODES:
+        raise ValueError(f"mode must be one of {FIT_MODES}, got {mode!r}")
+    _check_quantity(quantity)
+    if mode == "smoothed" and not smoothing > 0:
+        raise ValueError(f"smoothing (half-step in ln A) must be > 0, got {smoothing}")
     if not 0.0 <= float(target) <= 1.0:
         raise ValueError(f"target (surrogate {quantity}) must be in [0, 1], got {target}")
     if isinstance(optimizer, str):
@@ -550,9 +580,20 @@ def fit_hamaker(
     s, at, evaluations = None, None, 0
     for k in range(int(max_iter)):
         if at is None or float(x) != at:  # a step that did not move (sign step) costs nothing
-            s = batch_surrogate(
-                batch, x, n_steps, width=width, quantity=quantity, derivative=mode, **surrogate_kw
-            )
+            if mode == "smoothed":
+                s = smoothed_surrogate(
+                    batch, x, n_steps, width=width, quantity=quantity, h=smoothing, **surrogate_kw
+                )
+            else:
+                s = batch_surrogate(
+                    batch,
+                    x,
+                    n_steps,
+                    width=width,
+                    quantity=quantity,
+                    derivative=mode,
+                    **surrogate_kw,
+                )
             at, evaluations = float(x), evaluations + 1
         resid = s.value - float(target)
         loss, g = resid**2, 2.0 * resid * s.grad
@@ -567,7 +608,7 @@ def fit_hamaker(
         if quiet >= patience:
             converged = True
             break
-    per_call = JVP_COST if mode == "forward" else 3.0
+    per_call = {"forward": JVP_COST, "reverse": 3.0, "smoothed": 2.0}[mode]
     return FitResult(
         log_a=float(x),
         hamaker=float(np.exp(float(x))),
@@ -657,6 +698,7 @@ __all__ = [
     "fit_hamaker",
     "make_optimizer",
     "scale_by_sign_step",
+    "smoothed_surrogate",
     "impact_batch",
     "placed_agglomerates",
     "rollout",

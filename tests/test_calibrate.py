@@ -129,6 +129,27 @@ def test_fit_recovers_a_known_hamaker_constant(batch, start):
     assert res.forward_equivalents == pytest.approx(res.evaluations * cal.JVP_COST)
 
 
+def test_smoothed_in_parameter_fit_recovers_it_with_forward_runs_only(batch):
+    a_true = 2e-19
+    target = cal.batch_surrogate(
+        batch, math.log(a_true), N_STEPS, width=WIDTH, derivative=None
+    ).value
+    sm = cal.smoothed_surrogate(batch, math.log(a_true), N_STEPS, width=WIDTH, h=1e-3)
+    ad = cal.batch_surrogate(batch, math.log(a_true), N_STEPS, width=WIDTH)
+    assert sm.grad == pytest.approx(ad.grad, rel=0.05)  # small h: the tangent again
+    res = cal.fit_hamaker(
+        batch,
+        target,
+        N_STEPS,
+        log_a0=math.log(10 * a_true),
+        width=WIDTH,
+        mode="smoothed",
+        smoothing=0.05,
+    )
+    assert res.converged and res.hamaker == pytest.approx(a_true, rel=0.05)
+    assert res.forward_equivalents == 2 * res.evaluations
+
+
 def test_sign_step_halves_at_each_crossing():
     opt = cal.scale_by_sign_step(1.0)
     x = jnp.asarray(0.0)

@@ -23,6 +23,7 @@ from jaxdpi.cli.config import ConfigError, Key, Schema
 
 def schema() -> Schema:
     """The fit configuration schema (defaults from the code that uses them)."""
+    from jaxdpi import materials as mat
     from jaxdpi import metrics
     from jaxdpi.scenarios.agglomerate import AgglomerateSpec
 
@@ -66,14 +67,22 @@ def schema() -> Schema:
         },
         "params": {
             "hamaker_reference": k(
-                1e-19, float, "J", "Hamaker constant the agglomerates are built with", **pos
+                mat.PAPER_HAMAKER,
+                float,
+                "J",
+                "Hamaker constant the agglomerates are built with",
+                **pos,
             ),
-            "s_min": k(1e-9, float, "m", "minimum separation of the van der Waals law", **pos),
-            "young": k(1e9, float, "Pa", "Young's modulus", **pos),
-            "poisson": k(0.35, float, "", "Poisson ratio", gt=-1, lt=0.5),
-            "restitution": k(0.85, float, "", "coefficient of restitution", gt=0, le=1),
-            "mu_s": k(0.45, float, "", "sliding friction coefficient", **nonneg),
-            "mu_r": k(0.05, float, "", "rolling friction coefficient", **nonneg),
+            "s_min": k(
+                mat.PAPER_S_MIN, float, "m", "minimum separation of the van der Waals law", **pos
+            ),
+            "young": k(mat.PAPER_YOUNG, float, "Pa", "Young's modulus", **pos),
+            "poisson": k(mat.PAPER_POISSON, float, "", "Poisson ratio", gt=-1, lt=0.5),
+            "restitution": k(
+                mat.PAPER_RESTITUTION, float, "", "coefficient of restitution", gt=0, le=1
+            ),
+            "mu_s": k(mat.PAPER_MU_SLIDING, float, "", "sliding friction coefficient", **nonneg),
+            "mu_r": k(mat.PAPER_MU_ROLLING, float, "", "rolling friction coefficient", **nonneg),
         },
         "surrogate": {
             "quantity": k("fpf", str, "", "quantity fitted", choices=("fpf", "df")),
@@ -92,7 +101,14 @@ def schema() -> Schema:
             "learning_rate": k(0.5, float, "", "initial step in ln A (rprop) or Adam step", **pos),
             "max_iter": k(60, int, "", "largest number of iterations", ge=1),
             "xtol": k(0.01, float, "", "stop when ln A moves less than this twice", **pos),
-            "mode": k("forward", str, "", "derivative mode", choices=("forward", "reverse")),
+            "mode": k(
+                "forward",
+                str,
+                "",
+                "derivative: forward (jvp), reverse, or smoothed (FD at ln A +- smoothing)",
+                choices=("forward", "reverse", "smoothed"),
+            ),
+            "smoothing": k(0.2, float, "", "half-step in ln A of the smoothed mode", **pos),
             "compare_root": k(False, bool, "", "also solve by Brent's method on bracket"),
             "bracket": k(
                 [2e-20, 2e-18], tuple[float, float], "J", "root-finder bracket [lo, hi]", **pos
@@ -239,8 +255,9 @@ def run(cfg: dict, log=lambda m: None) -> dict:
     if fit.get("target") is not None:
         target, source = float(fit["target"]), "given"
     else:
+        mode = None if fit["mode"] == "smoothed" else fit["mode"]  # reuse the fit's program
         s = cal.batch_surrogate(
-            batch, math.log(fit["target_hamaker"]), n_steps, derivative=fit["mode"], **kw
+            batch, math.log(fit["target_hamaker"]), n_steps, derivative=mode, **kw
         )
         target, source = s.value, f"forward model at A = {fit['target_hamaker']:.6g} J"
         log(f"[fit] target {q}_s = {target:.6f} ({source})")
@@ -261,6 +278,7 @@ def run(cfg: dict, log=lambda m: None) -> dict:
         max_iter=fit["max_iter"],
         xtol=fit["xtol"],
         mode=fit["mode"],
+        smoothing=fit["smoothing"],
         callback=progress,
         **kw,
     )
