@@ -1,5 +1,5 @@
 """Cost of recovering a known Hamaker constant: optax fits (sign step and Adam on the
-jvp derivative, sign step on the smoothed-in-parameter FD with h = 0.05) from 10x
+jvp derivative, sign step on the smoothed-in-parameter FD, h = 0.2 by default) from 10x
 and 0.1x A_true against Brent's method on the bracket [A_true/10, 10 A_true], in
 forward-run equivalents, on the microscale agglomerate-wall impact.
 
@@ -39,6 +39,7 @@ def main():
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--width", type=float, default=1e-7)
     ap.add_argument("--a-true", type=float, default=2e-19)
+    ap.add_argument("--smoothing", type=float, default=0.2, help="h in ln A of the smoothed mode")
     ap.add_argument("--xtol", type=float, default=0.01, help="tolerance in ln A (both methods)")
     args = ap.parse_args()
 
@@ -57,7 +58,7 @@ def main():
     print(f"forward {t_fwd:.3f} s/call, jvp {t_jvp:.3f} s/call: jvp = {ratio:.2f} forward runs")
     target = cal.batch_surrogate(batch, la, n, width=w).value
     runs = (("rprop", 0.5, "forward", ratio), ("adam", 0.3, "forward", ratio))
-    runs += (("rprop", 0.5, "smoothed", 2.0),)
+    runs += (("rprop", 0.5, "smoothed", 3.0),)
     for opt, lr, mode, cost in runs:
         for start in (10.0, 0.1):
             r = cal.fit_hamaker(
@@ -71,7 +72,7 @@ def main():
                 xtol=args.xtol,
                 max_iter=150,
                 mode=mode,
-                smoothing=0.05,
+                smoothing=args.smoothing,
             )
             print(
                 f"{opt:5s} {mode:8s} from {start:4}x: A/A_true = {r.hamaker / a_true:.4f}, "

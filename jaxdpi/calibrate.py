@@ -31,9 +31,13 @@ optimiser; the default is a sign-based step (iRprop-, :func:`scale_by_sign_step`
 because the surrogate saturates far from the answer (10x A: nothing breaks; 0.1x A:
 everything does) so the derivative's size spans decades while its sign carries the
 information, and the step halves at each crossing (a bisection once bracketed). Adam
-is available ('adam') and compared in experiments/FIT_NOTES.md. For comparison :func:`bracket_root`
-solves surrogate(log A) = target by Brent's method on a bracket, with evaluations
-counted in the same forward-run equivalents.
+is available ('adam'). The slope is by default the smoothed-in-parameter central
+difference (:func:`smoothed_surrogate`, h = 0.2 in ln A, 3 forward runs); the jvp
+tangent (``mode='forward'``, 2.7-3.2 forward runs) agrees with it in short windows but
+has sign wiggles that stall a fit in larger batches. For comparison
+:func:`bracket_root` solves surrogate(log A) = target by Brent's method on a bracket,
+with evaluations counted in the same forward-run equivalents (experiments/FIT_NOTES.md
+has the measurements).
 
 Pure core: no file I/O (the ``jaxdpi fit`` command writes the results).
 """
@@ -418,22 +422,24 @@ def batch_surrogate(
 def smoothed_surrogate(
     batch: ImpactBatch, log_a, n_steps: int, *, width: float, h: float = 0.2, **kw
 ) -> Surrogate:
-    """Smoothed-in-parameter estimate from two forward runs at ln A +- h.
+    """Value at ln A and smoothed-in-parameter slope from forward runs at ln A and ln A +- h.
 
-    Value (s(ln A + h) + s(ln A - h)) / 2 and derivative (s(ln A + h) - s(ln A - h)) / 2h:
-    the value and slope (to O(h^2)) of the surrogate averaged over a box of half-width h
-    in ln A. Unlike the tangent it sees the jumps of a count-like surrogate (narrow
-    width, long window), where the tangent is ~0, and it does not inherit the chaotic
-    growth of the tangent over long windows (measured: experiments/FIT_NOTES.md). Cost:
-    2 forward runs (a jvp costs 2.7). Per-member derivatives are returned too.
+    The slope (s(ln A + h) - s(ln A - h)) / 2h is that (to O(h^2)) of the surrogate
+    averaged over a box of half-width h in ln A. Unlike the tangent it sees the jumps of
+    a count-like surrogate (narrow width, long window), where the tangent is ~0, and it
+    averages out sign wiggles of the tangent on scales below h (measured:
+    experiments/FIT_NOTES.md). The value is the unsmoothed s(ln A), so a fit's root is
+    that of the surrogate itself, not of its smoothed version (which moved it by 4 % at
+    h = 0.2 in a measurement). Cost: 3 forward runs (a jvp costs 2.7-3.1).
+    Per-member values and slopes are returned too.
     """
     if not h > 0:
         raise ValueError(f"h (half-step in ln A) must be > 0, got {h}")
+    mid = batch_surrogate(batch, log_a, n_steps, width=width, derivative=None, **kw)
     up = batch_surrogate(batch, log_a + h, n_steps, width=width, derivative=None, **kw)
     dn = batch_surrogate(batch, log_a - h, n_steps, width=width, derivative=None, **kw)
-    members = 0.5 * (up.members + dn.members)
     mgrad = (up.members - dn.members) / (2.0 * h)
-    return Surrogate(float(np.mean(members)), members, float(np.mean(mgrad)), mgrad)
+    return Surrogate(mid.value, mid.members, float(np.mean(mgrad)), mgrad)
 
 
 # ------------------------------------------------------------------------------ fits
@@ -506,7 +512,7 @@ class FitResult(NamedTuple):
         iterations: optimiser steps. evaluations: value+derivative calls made (a step
             that does not move, as the sign step's after a crossing, reuses the last).
         forward_equivalents: evaluations x the cost of one call in forward runs
-            (``JVP_COST`` forward mode, 3 reverse mode, 2 smoothed).
+            (``JVP_COST`` forward mode, 3 reverse mode, 3 smoothed).
         seconds: wall time (s) of the calls (compile included in the first).
         history: dict of (iterations,) arrays 'log_a', 'value', 'grad', 'loss'.
     """
@@ -534,7 +540,7 @@ def fit_hamaker(
     max_iter: int = 60,
     xtol: float = 0.01,
     patience: int = 2,
-    mode: str = "forward",
+    mode: str = "smoothed",
     smoothing: float = 0.2,
     callback=None,
     **surrogate_kw,
@@ -554,9 +560,11 @@ def fit_hamaker(
         optimizer: 'rprop', 'adam' or an ``optax.GradientTransformation``.
         learning_rate: initial step (rprop) or Adam step size, in log A.
         max_iter: largest number of iterations. xtol, patience: stopping rule.
-        mode: 'forward' (jvp), 'reverse' (grad) or 'smoothed'
-            (:func:`smoothed_surrogate`: forward runs at log A +- ``smoothing``; the
-            estimator for windows where the tangent is useless, experiments/FIT_NOTES.md).
+        mode: 'smoothed' (default, :func:`smoothed_surrogate`: forward runs at ln A and
+            ln A +- ``smoothing``), 'forward' (jvp tangent) or 'reverse' (grad). The
+            tangent works in short windows but stalls on its sign wiggles in larger
+            batches and is ~0 or chaotic in long windows; the smoothed slope recovered
+            A_true in every measured case at the same cost (experiments/FIT_NOTES.md).
         smoothing: half-step h in ln A of the 'smoothed' mode.
         callback: called as callback(k, log_a, value, grad, loss) after each call.
         surrogate_kw: offset, link_gap, cutoff, chunk for :func:`batch_surrogate`.
@@ -608,7 +616,7 @@ def fit_hamaker(
         if quiet >= patience:
             converged = True
             break
-    per_call = {"forward": JVP_COST, "reverse": 3.0, "smoothed": 2.0}[mode]
+    per_call = {"forward": JVP_COST, "reverse": 3.0, "smoothed": 3.0}[mode]
     return FitResult(
         log_a=float(x),
         hamaker=float(np.exp(float(x))),

@@ -121,7 +121,13 @@ def test_fit_recovers_a_known_hamaker_constant(batch, start):
     a_true = 2e-19
     target = cal.batch_surrogate(batch, math.log(a_true), N_STEPS, width=WIDTH).value
     res = cal.fit_hamaker(
-        batch, target, N_STEPS, log_a0=math.log(start * a_true), width=WIDTH, max_iter=60
+        batch,
+        target,
+        N_STEPS,
+        log_a0=math.log(start * a_true),
+        width=WIDTH,
+        max_iter=60,
+        mode="forward",  # the jvp tangent through the rollout
     )
     assert res.converged, res.history
     assert res.hamaker == pytest.approx(a_true, rel=0.05), np.exp(res.history["log_a"])
@@ -147,7 +153,7 @@ def test_smoothed_in_parameter_fit_recovers_it_with_forward_runs_only(batch):
         smoothing=0.05,
     )
     assert res.converged and res.hamaker == pytest.approx(a_true, rel=0.05)
-    assert res.forward_equivalents == 2 * res.evaluations
+    assert res.forward_equivalents == 3 * res.evaluations
 
 
 def test_sign_step_halves_at_each_crossing():

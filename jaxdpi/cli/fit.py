@@ -102,11 +102,11 @@ def schema() -> Schema:
             "max_iter": k(60, int, "", "largest number of iterations", ge=1),
             "xtol": k(0.01, float, "", "stop when ln A moves less than this twice", **pos),
             "mode": k(
-                "forward",
+                "smoothed",
                 str,
                 "",
-                "derivative: forward (jvp), reverse, or smoothed (FD at ln A +- smoothing)",
-                choices=("forward", "reverse", "smoothed"),
+                "slope: smoothed (FD at ln A +- smoothing), forward (jvp) or reverse",
+                choices=("smoothed", "forward", "reverse"),
             ),
             "smoothing": k(0.2, float, "", "half-step in ln A of the smoothed mode", **pos),
             "compare_root": k(False, bool, "", "also solve by Brent's method on bracket"),
@@ -123,8 +123,9 @@ def add_parser(subparsers):
         help="fit the Hamaker constant to a target FPF/DF (microscale impact, optax)",
         description=(
             "Fit ln A so that the batch mean of a smooth FPF (or DF) surrogate of "
-            "agglomerate-wall impacts (a batch of seeds x impact speeds, one compiled "
-            "call per iteration, forward-mode derivatives) matches a target. The default "
+            "agglomerate-wall impacts (a batch of seeds x impact speeds in one compiled "
+            "call; slopes from the smoothed-in-parameter difference, or the forward-mode "
+            "tangent with [fit] mode = 'forward') matches a target. The default "
             "is an identifiability check: the target is made at A = 2e-19 J and the fit "
             "starts at 2e-18 J (about 1 min on a 2-core CPU). Results: OUT/fit.json."
         ),
