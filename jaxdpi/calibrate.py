@@ -66,7 +66,7 @@ QUANTITIES = ("fpf", "df")
 MODES = ("forward", "reverse")  # derivative modes of batch_surrogate
 FIT_MODES = MODES + ("smoothed",)  # fit_hamaker also takes the smoothed-in-parameter FD
 # Measured cost of one value+derivative call in forward-run equivalents (jvp / plain
-# forward wall time: 2.7 for 2 members x 1000 steps on the 2-core CPU, see
+# forward wall time: 2.3-3.2 measured for 2-8 members x 1000-2000 steps on the 2-core CPU, see
 # experiments/FIT_NOTES.md). Used only to report the fit's cost; :func:`fit_hamaker`
 # also returns the measured wall time.
 JVP_COST = 2.7
