@@ -32,6 +32,7 @@ SUBCOMMANDS = {
     "gas": "jaxdpi.cli.gas",
     "inhaler": "jaxdpi.cli.inhaler",
     "sweep": "jaxdpi.cli.sweep",
+    "fit": "jaxdpi.cli.fit",
 }
 
 
