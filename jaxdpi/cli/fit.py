@@ -118,6 +118,8 @@ def schema() -> Schema:
 
 
 def add_parser(subparsers):
+    from jaxdpi.cli.args import add_config_options
+
     p = subparsers.add_parser(
         "fit",
         help="fit the Hamaker constant to a target FPF/DF (microscale impact, optax)",
@@ -133,13 +135,7 @@ def add_parser(subparsers):
         epilog="Configuration: sections [agglomerate] [impact] [params] [surrogate] [fit]; "
         "`jaxdpi fit --print-config` prints every key with its unit and range.",
     )
-    p.add_argument("--config", metavar="FILE.toml", help="TOML configuration")
-    p.add_argument(
-        "--print-config", action="store_true", help="print the full configuration and exit"
-    )
-    p.add_argument(
-        "--out", metavar="DIR", default="fit_out", help="output folder (default: %(default)s)"
-    )
+    add_config_options(p, "fit_out", "TOML configuration")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 

@@ -96,6 +96,8 @@ def schema(problem: str = "microscale") -> Schema:
 
 
 def add_parser(subparsers):
+    from jaxdpi.cli.args import add_config_options
+
     p = subparsers.add_parser(
         "sweep",
         help="batched parameter sweep (Hamaker, API size/density, s_min, speed, N, seed)",
@@ -112,13 +114,7 @@ def add_parser(subparsers):
         "[formation] [output]; `jaxdpi sweep --print-config` prints every key with its unit "
         "and range. Multi-process: see the README (jax.distributed).",
     )
-    p.add_argument("--config", metavar="FILE.toml", help="TOML sweep (overrides the built-in)")
-    p.add_argument(
-        "--print-config", action="store_true", help="print the resolved configuration and exit"
-    )
-    p.add_argument(
-        "--out", metavar="DIR", default="sweep_out", help="output folder (default: %(default)s)"
-    )
+    add_config_options(p, "sweep_out", "TOML sweep (overrides the built-in)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
     p.add_argument("--no-plot", action="store_true", help="do not write figures")

@@ -39,3 +39,23 @@ def atomic_h5(path, write, copy: bool = True) -> None:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
+
+
+def refuse_other_run(path, schema: str, config_hash: str, what: str = "configuration") -> bool:
+    """Check an existing results file before a run appends to it.
+
+    Returns False if ``path`` does not exist, True if it holds ``schema`` results of the
+    same configuration (``config_hash`` attribute); raises ValueError naming the file
+    otherwise (another schema, or results of another ``what``)."""
+    path = Path(path)
+    if not path.exists():
+        return False
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("schema") != schema:
+            raise ValueError(f"{path} is not a {schema} file")
+        if f.attrs.get("config_hash") != config_hash:
+            raise ValueError(
+                f"{path} holds results of a different {what}; "
+                "choose another output folder (or delete the file) to start afresh"
+            )
+    return True

@@ -39,7 +39,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from jaxdpi.io.atomic import atomic_h5
+from jaxdpi.io.atomic import atomic_h5, refuse_other_run
 
 SCHEMA = "jaxdpi.microscale/1"
 
@@ -75,16 +75,7 @@ class ResultsFile:
         self.config_toml = config_toml
         self.hash = config_hash(config_toml)
         check_writable(self.path.parent)
-        if self.path.exists():
-            with h5py.File(self.path, "r") as f:
-                if f.attrs.get("schema") != SCHEMA:
-                    raise ValueError(f"{self.path} is not a {SCHEMA} file")
-                if f.attrs.get("config_hash") != self.hash:
-                    raise ValueError(
-                        f"{self.path} holds results of a different configuration; "
-                        "choose another output folder (or delete the file) to start afresh"
-                    )
-        else:
+        if not refuse_other_run(self.path, SCHEMA, self.hash):
             self._atomic(lambda f: self._write_header(f, params), copy=False)
 
     # ------------------------------------------------------------------ writing

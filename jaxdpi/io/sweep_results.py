@@ -29,7 +29,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from jaxdpi.io.atomic import atomic_h5
+from jaxdpi.io.atomic import atomic_h5, refuse_other_run
 
 SCHEMA = "jaxdpi.sweep/1"
 
@@ -49,15 +49,7 @@ class SweepFile:
 
         self.path = Path(path)
         self.hash = config_hash(config_toml)
-        if self.path.exists():
-            with h5py.File(self.path, "r") as f:
-                if f.attrs.get("schema") != SCHEMA:
-                    raise ValueError(f"{self.path} is not a {SCHEMA} file")
-                if f.attrs.get("config_hash") != self.hash:
-                    raise ValueError(
-                        f"{self.path} holds results of a different sweep configuration; "
-                        "choose another output folder (or delete the file) to start afresh"
-                    )
+        if refuse_other_run(self.path, SCHEMA, self.hash, "sweep configuration"):
             return
 
         def header(f):
