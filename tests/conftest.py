@@ -1,3 +1,28 @@
 import jax
 
 jax.config.update("jax_enable_x64", True)
+
+
+def pytest_collection_finish(session):
+    """Start the selected notebooks' headless runs in the background (one kernel beside
+    this process) when the run also holds other tests; tests/test_notebooks.py collects
+    the results. Alone, the notebooks run in their own fixture (two kernels)."""
+    import concurrent.futures
+    import os
+    import shutil
+    import tempfile
+
+    items = session.items
+    nb_items = [i for i in items if i.path.name == "test_notebooks.py"]
+    if not nb_items or len(nb_items) == len(items) or session.config.option.collectonly:
+        return
+    module = nb_items[0].module  # tests/test_notebooks.py, imported by collection
+    paths = module.wanted(items)
+    if not paths:
+        return
+    workers = int(os.environ.get("JAXDPI_NOTEBOOK_WORKERS", "1"))
+    root = tempfile.mkdtemp(prefix="jaxdpi-notebooks-")
+    session.config.add_cleanup(lambda: shutil.rmtree(root, ignore_errors=True))
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+    session.config._jaxdpi_notebooks = pool.submit(module.run_all, paths, root, workers)
+    pool.shutdown(wait=False)

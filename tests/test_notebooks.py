@@ -6,8 +6,15 @@ current interpreter, with ``JAXDPI_NOTEBOOK_SMALL=1`` (the notebooks shrink thei
 under it), the repository first on ``PYTHONPATH`` (so the kernel imports this checkout's
 ``jaxdpi``) and a temporary working directory (whatever a notebook writes lands there).
 Any cell error fails the test, as does a cell running past ``CELL_TIMEOUT`` seconds.
-The selected notebooks run in one go, two kernels at a time (``JAXDPI_NOTEBOOK_WORKERS``
-overrides), and each notebook's test reports its own result.
+The selected notebooks run in one go, and each notebook's test reports its own result.
+
+When the whole suite runs, the notebooks start *in the background as soon as collection
+is done* (``tests/conftest.py``: one kernel at a time, beside the main test process):
+compiling, most of every test's and notebook's time, is single-threaded, so on a 2-core
+machine the kernels use the core the serial suite leaves idle (measured: the suite's
+wall time fell by about the notebooks' own time). Run alone (``-k notebook``, or this
+file only) they run here, two kernels at a time. ``JAXDPI_NOTEBOOK_WORKERS`` overrides
+both. The kernels get their environment explicitly, so the main process's is untouched.
 """
 
 from __future__ import annotations
@@ -61,9 +68,35 @@ def _workers() -> int:
     return max(1, int(env)) if env else max(1, min(2, os.cpu_count() or 1))
 
 
-async def _run_all(paths, tmp_root: Path) -> dict:
-    """Execute ``paths`` (at most :func:`_workers` kernels at once); {path: error or None}."""
-    gate = asyncio.Semaphore(_workers())
+def kernel_env() -> dict:
+    """The kernels' environment: this checkout first on PYTHONPATH, small settings, and no
+    MPLBACKEND (the kernel's inline backend, as users get)."""
+    env = dict(os.environ)
+    pythonpath = env.get("PYTHONPATH")
+    env["PYTHONPATH"] = str(REPO) + (os.pathsep + pythonpath if pythonpath else "")
+    env["JAXDPI_NOTEBOOK_SMALL"] = "1"
+    env.pop("MPLBACKEND", None)
+    return env
+
+
+def wanted(items) -> list:
+    """The notebooks whose ``test_notebook_runs_headless`` case is among ``items``."""
+    return [
+        item.callspec.params["path"]
+        for item in items
+        if getattr(item, "originalname", "") == "test_notebook_runs_headless"
+    ]
+
+
+def run_all(paths, tmp_root: Path, workers: int | None = None) -> dict:
+    """Execute ``paths``; {path: error text or None}."""
+    return asyncio.run(_run_all(paths, Path(tmp_root), workers))
+
+
+async def _run_all(paths, tmp_root: Path, workers: int | None = None) -> dict:
+    """Execute ``paths`` (at most ``workers`` kernels at once); {path: error or None}."""
+    gate = asyncio.Semaphore(workers or _workers())
+    env = kernel_env()
 
     async def one(path):
         async with gate:
@@ -79,7 +112,7 @@ async def _run_all(paths, tmp_root: Path) -> dict:
             )
             t0 = time.perf_counter()
             try:
-                await client.async_execute()
+                await client.async_execute(env=env)
             except nbclient.exceptions.CellTimeoutError as exc:
                 return path, f"a cell ran past {CELL_TIMEOUT} s:\n{exc}"
             except nbclient.exceptions.CellExecutionError as exc:
@@ -95,18 +128,12 @@ async def _run_all(paths, tmp_root: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def executed(request, tmp_path_factory):
-    """Run every notebook whose ``test_notebook_runs_headless`` case is selected, once."""
-    wanted = [
-        item.callspec.params["path"]
-        for item in request.session.items
-        if getattr(item, "originalname", "") == "test_notebook_runs_headless"
-    ]
-    with pytest.MonkeyPatch.context() as mp:
-        pythonpath = os.environ.get("PYTHONPATH")
-        mp.setenv("PYTHONPATH", str(REPO) + (os.pathsep + pythonpath if pythonpath else ""))
-        mp.setenv("JAXDPI_NOTEBOOK_SMALL", "1")
-        mp.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend, as users get
-        return asyncio.run(_run_all(wanted, tmp_path_factory.mktemp("notebooks")))
+    """Every selected notebook's result: from the background run that conftest started
+    after collection, if it did, else run here now."""
+    background = getattr(request.config, "_jaxdpi_notebooks", None)
+    if background is not None:
+        return background.result()  # waits for the kernels still running
+    return run_all(wanted(request.session.items), tmp_path_factory.mktemp("notebooks"))
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=_ids(NOTEBOOKS))
