@@ -55,7 +55,7 @@ def _mean_by(points, results, x_axis, line_axis):
 def _panel(axes, series, x_axis, line_axis):
     drawn = 0
     for line, (x, dfm, dfs, fpm, fps) in series.items():
-        name = f"{line_axis} = {line:.3g}" if isinstance(line, float) else f"{line}"
+        name = f"{line_axis} = {line:.3g}" if isinstance(line, (int, float)) else f"{line}"
         ok = np.isfinite(dfm) & np.isfinite(fpm)  # NaN: nothing to measure (none left)
         if not ok.any():
             continue
