@@ -26,8 +26,10 @@ between points are the parameters', not the configurations').
 The collapse abscissa of the paper's Fig. 14, :func:`cohesive_acceleration`, is
 computed for each point from the force law itself.
 
-This module does no file I/O: :func:`run` takes a ``store`` (see
-:class:`jaxdpi.io.sweep_results.SweepFile`) that remembers finished points.
+The run loop does no file I/O: :func:`run` takes a ``store`` (see
+:class:`jaxdpi.io.sweep_results.SweepFile`) that remembers finished points. The
+microscale problem writes nothing; an inhaler point is a whole ``jaxdpi inhaler`` run,
+so that problem writes its point's configuration and the run writes its folder.
 """
 
 from __future__ import annotations
@@ -302,7 +304,7 @@ class MicroscaleProblem:
     name = "microscale"
     axes = tuple(a for a in AXES if a != "ramp")
 
-    def __init__(self, cfg: dict):
+    def __init__(self, cfg: dict, workdir=None):  # workdir unused: no files per point
         from jaxdpi.dem import DEMParams
         from jaxdpi.metrics import check_cutoff
         from jaxdpi.scenarios.impact import ImpactSpec
@@ -459,7 +461,7 @@ class MicroscaleProblem:
                 self._formed[(spec, s)] = f.api_positions[k]
         return np.stack([self._formed[(spec, s)] for s in seeds])
 
-    def run_group(self, points, mesh=None, progress=False, label=None) -> list[dict]:
+    def run_group(self, points, mesh=None, progress=False, label=None, names=None) -> list[dict]:
         """Run points of one layout as one batched call; one result dict per point."""
         from jaxdpi.scenarios._batch import stack as stack_params
         from jaxdpi.scenarios.impact import (
@@ -472,6 +474,13 @@ class MicroscaleProblem:
         t0 = time.perf_counter()
         specs = [self.spec(p) for p in points]
         imp = self.impact_for(specs[0], max(p["speed"] for p in points))
+        by_spec: dict = {}  # one batched formation per spec for all the group's seeds
+        for p, spec in zip(points, specs, strict=True):
+            by_spec.setdefault(spec, []).append(p["seed"])
+            if imp.target == "agglomerate":
+                by_spec[spec].append(p["seed"] + PAIR_SEED_OFFSET)
+        for spec, seeds in by_spec.items():
+            self._formed_positions(spec, seeds)
         members = []
         for p, spec in zip(points, specs, strict=True):
             api_a = self._formed_positions(spec, [p["seed"]])[0]
@@ -548,14 +557,12 @@ class InhalerProblem:
 
         schema = cli_inhaler.schema()
         # every key explicit (keys whose default is None are absent from a resolved TOML)
-        self.base = {s: {k: cfg.get(s, {}).get(k) for k in schema[s]} for s in self.SECTIONS}
-        for s in self.SECTIONS:
-            for k, key in schema[s].items():
-                if k not in cfg.get(s, {}):
-                    self.base[s][k] = key.default
+        self.base = {
+            s: {k: cfg.get(s, {}).get(k, key.default) for k, key in schema[s].items()}
+            for s in self.SECTIONS
+        }
         self.mass_fraction = cfg["sweep"].get("mass_fraction")
         self.workdir = workdir
-        self._names: dict = {}
 
     def base_point(self, cfg: dict) -> dict:
         out = {}
@@ -616,6 +623,7 @@ class InhalerProblem:
 
         from jaxdpi.cli import config as cli_config
         from jaxdpi.cli import inhaler as cli_inhaler
+        from jaxdpi.io.atomic import atomic_write_text
 
         out = []
         for k, p in enumerate(points):
@@ -626,10 +634,7 @@ class InhalerProblem:
             cfg_path = os.path.join(root, f"{name}.toml")
             text = cli_config.to_toml(self.config(p), cli_inhaler.schema(), comments=False)
             if not os.path.exists(cfg_path):
-                tmp = cfg_path + ".tmp"
-                with open(tmp, "w") as fh:
-                    fh.write(text)
-                os.replace(tmp, cfg_path)
+                atomic_write_text(cfg_path, text)
             resume = os.path.exists(os.path.join(folder, cli_inhaler.CHECKPOINT))
             t0 = time.perf_counter()
             args = argparse.Namespace(
@@ -715,7 +720,7 @@ def plan(cfg: dict, workdir=None) -> Plan:
     if problem_name not in PROBLEMS:
         raise ValueError(f"sweep.problem: {problem_name!r}; choose from {sorted(PROBLEMS)}")
     cls = PROBLEMS[problem_name]
-    problem = cls(cfg, workdir=workdir) if problem_name == "inhaler" else cls(cfg)
+    problem = cls(cfg, workdir=workdir)
     grid = {k: v for k, v in cfg.get("grid", {}).items() if v is not None}
     rows = {k: v for k, v in cfg.get("list", {}).items() if v is not None}
     if cfg["sweep"].get("representatives") is not None and ("factor" in grid or "factor" in rows):
@@ -732,10 +737,6 @@ def plan(cfg: dict, workdir=None) -> Plan:
         raise ValueError("the sweep has no points")
     problem.check(points)
     labels = [str(x) for x in rows["label"]] if "label" in rows else None
-    if labels is not None:
-        n_grid = len(points) // len(labels)
-        for k, p in enumerate(points):
-            p["label"] = labels[k // n_grid]
     groups = group_points(points, problem.layout_key)
     return Plan(problem, points, point_names(len(points)), groups, swept_axes(grid, rows), labels)
 
@@ -764,13 +765,12 @@ def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None) -> 
                 log(f"{tag} {len(idx)} points finished earlier, skipped")
                 continue
             tg = time.perf_counter()
-            kwargs = (
-                {"names": [p.names[i] for i in todo]}
-                if getattr(p.problem, "name", "") == "inhaler"
-                else {}
-            )
             results = p.problem.run_group(
-                [p.points[i] for i in todo], mesh=mesh, progress=progress, label=tag, **kwargs
+                [p.points[i] for i in todo],
+                mesh=mesh,
+                progress=progress,
+                label=tag,
+                names=[p.names[i] for i in todo],
             )
             store.write_points([p.names[i] for i in todo], [p.points[i] for i in todo], results)
             ran += [p.names[i] for i in todo]

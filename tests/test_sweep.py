@@ -147,7 +147,7 @@ class _Toy:
 
     calls: list = []
 
-    def __init__(self, cfg):
+    def __init__(self, cfg, workdir=None):
         self.fail_after = cfg["sweep"].get("_fail_after")
 
     def base_point(self, cfg):
@@ -159,7 +159,7 @@ class _Toy:
     def layout_key(self, p):
         return ("toy", p["factor"])
 
-    def run_group(self, points, mesh=None, progress=False, label=None):
+    def run_group(self, points, mesh=None, progress=False, label=None, names=None):
         _Toy.calls.append(len(points))
         if self.fail_after is not None and len(_Toy.calls) > self.fail_after:
             raise KeyboardInterrupt

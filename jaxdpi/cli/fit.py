@@ -19,6 +19,7 @@ import sys
 import time
 
 from jaxdpi.cli.config import ConfigError, Key, Schema
+from jaxdpi.io.atomic import atomic_write_text
 
 
 def schema() -> Schema:
@@ -164,13 +165,6 @@ def resolve_config(path=None) -> dict:
 
 def _seeds(value):
     return list(range(value)) if isinstance(value, int) else list(value)
-
-
-def _write_atomic(path: str, text: str) -> None:
-    tmp = os.path.join(os.path.dirname(path), "." + os.path.basename(path) + ".tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def _json_safe(v):
@@ -338,10 +332,10 @@ def main(args) -> int:
         return 0
     log = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     os.makedirs(args.out, exist_ok=True)
-    _write_atomic(os.path.join(args.out, "config.toml"), config.to_toml(cfg, schema()))
+    atomic_write_text(os.path.join(args.out, "config.toml"), config.to_toml(cfg, schema()))
     summary = run(cfg, log)
     summary["config"] = cfg
-    _write_atomic(
+    atomic_write_text(
         os.path.join(args.out, "fit.json"), json.dumps(_json_safe(summary), indent=2) + "\n"
     )
     print(

@@ -158,6 +158,7 @@ def problem_of(user: dict) -> str:
 def main(args) -> int:
     from jaxdpi import sweep
     from jaxdpi.cli import config
+    from jaxdpi.io.atomic import atomic_write_text
     from jaxdpi.io.hdf5_results import check_writable
     from jaxdpi.io.sweep_results import SweepFile, read_sweep
     from jaxdpi.runner.shard import local_mesh
@@ -188,7 +189,7 @@ def main(args) -> int:
     axes = (["label"] if plan.labels else []) + [a for a in plan.swept]
     rows = sweep.table(data["points"], data["results"], axes or ["hamaker"])
     table = sweep.table_text(rows, axes or ["hamaker"])
-    _write_text(out / "summary.txt", table + "\n")
+    atomic_write_text(out / "summary.txt", table + "\n")
     print(table)
     if cfg["output"]["figures"] and not args.no_plot:
         from jaxdpi import plot_sweep
@@ -200,14 +201,3 @@ def main(args) -> int:
         f"points; total {time.perf_counter() - t0:.1f} s (compile included)"
     )
     return 0
-
-
-def _write_text(path, text: str) -> None:
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)

@@ -1,4 +1,4 @@
-"""Atomic HDF5 writes: change a temporary copy, then ``os.replace`` it over the file.
+"""Atomic writes (HDF5 and text): change a temporary copy, then ``os.replace`` it over the file.
 
 An interrupted write (Ctrl-C, a full disk, a crash) leaves either the old file or the
 new one, never a half-written file. Used by every results file that is appended to as
@@ -34,6 +34,21 @@ def atomic_h5(path, write, copy: bool = True) -> None:
         with h5py.File(tmp, mode) as f:
             write(f)
         os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are for sharing
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (temporary file, then ``os.replace``; 0644)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -453,10 +453,10 @@ def run_impact_members(
         imp.rolling_model,
         bool(imp.scale_rolling),
         bool(imp.api_api),
-        _stiffness_key(unstack_params(params_batch, 0)),
+        _stiffness_key(_batch.unstack(params_batch, 0)),
     )
     for k in _distinct_members(members, params_batch):
-        check_time_step(imp.dt, members[k], unstack_params(params_batch, k), max_speed)
+        check_time_step(imp.dt, members[k], _batch.unstack(params_batch, k), max_speed)
     n_pad = shard.padding(b, mesh)
     members = list(members) + [members[0]] * n_pad
     pb = shard.pad_tree(params_batch, n_pad)
@@ -511,17 +511,12 @@ def run_impact_members(
     )
 
 
-def unstack_params(params_batch: DEMParams, k: int) -> DEMParams:
-    """Member ``k`` of a batched DEMParams."""
-    return jax.tree_util.tree_map(lambda a: a[k], params_batch)
-
-
 def _distinct_members(members, params_batch) -> list[int]:
     """Indices of the members with distinct (masses, stiffness, restitution) for the
     time-step check (a batch usually repeats a few of them many times)."""
     seen, out = set(), []
     for k, m in enumerate(members):
-        p = unstack_params(params_batch, k)
+        p = _batch.unstack(params_batch, k)
         key = (
             np.asarray(m.mass).tobytes(),
             np.asarray(p.young).tobytes(),
