@@ -22,6 +22,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 SQRT_FIVE_SIXTHS = jnp.sqrt(5.0 / 6.0)
+TANGENTIAL_CAPS = ("liggghts", "total")
 
 
 def safe_sqrt(x):
@@ -144,17 +145,43 @@ def hertz_mindlin_contact(
     roll,
     dt,
     rolling_model: str,
+    tangential_cap: str = "liggghts",
 ):
     """Hertz normal + history tangential + rolling resistance for one primary pair each.
 
     Args:
         n: (P,3) unit normal from j to i. delta: (P,) overlap (m).
         v_rel: (P,3) v_i - v_j (m/s). omega_i, omega_j: (P,3) angular velocities (rad/s).
-        c_i, c_j: (P,) distances from the centres to the contact point (m).
+        c_i, c_j: (P,) distances from the centres to the contact point (m), the lever
+            arms of the tangential torque. The callers use c = R - delta/2 for each
+            sphere of a pair (the contact point halfway through the overlap) and
+            c_i = R_i - delta, c_j = 0 for a wall (the contact point on the wall
+            surface, i.e. the centre's distance to the wall).
         r_star, m_star, y_star, g_star, beta: (P,) pair properties.
         mu_s, mu_r: sliding and rolling friction coefficients (scalars or (P,)).
         xi, roll: (P,3) tangential and rolling spring histories.
         dt: time step (s). rolling_model: 'cdt', 'epsd2' or 'none' (static).
+        tangential_cap: Coulomb limit of the tangential force (static):
+
+            * 'liggghts' (LIGGGHTS ``tangential history``, the authors' code): the trial
+              spring -k_t xi alone is compared with mu_s |F_n|, F_n = k_n delta -
+              gamma_n v_n the signed damped Hertz force; when it exceeds it the spring is
+              rescaled to mu_s |F_n| with no dashpot, otherwise F_t = spring + dashpot.
+              So while sticking |F_t| may exceed mu_s |F_n| (several times early in an
+              impact, where the dashpot dominates), and at the end of unloading, where
+              F_n turns attractive, friction still acts with |F_n|.
+            * 'total': the whole trial force -k_t xi - gamma_t v_t is compared with
+              mu_s max(F_n, 0), the repulsive part of the elastic + damping Hertz force
+              (cohesion is never part of the limit, in either mode: it is added by the
+              callers); above it F_t is the trial rescaled to that limit, so
+              |F_t| <= mu_s max(F_n, 0) always, as in rigid-body Coulomb friction, and
+              no friction acts while the Hertz force is attractive.
+
+            In both modes a sliding contact stores xi = -F_t / k_t, so that the spring
+            alone reproduces the capped force (LIGGGHTS' rule; LAMMPS ``granular``
+            instead stores the spring that makes spring + dashpot equal the cap). The
+            next step's trial then starts from the Coulomb force, and once sliding stops
+            the dashpot fades with v_t while the spring holds mu_s F_n.
 
     Returns:
         ContactResult; everything is zero and the histories reset where delta <= 0.
@@ -174,13 +201,25 @@ def hertz_mindlin_contact(
 
     xi_new = tangential_part(xi, n) + v_t * dt
     spring = -coef.k_t[:, None] * xi_new
-    spring_mag = safe_norm(spring)
-    limit = mu_s * abs_f_normal
-    sliding = spring_mag > limit
-    # Coulomb: rescale the spring to mu_s |F_n|, no damping; reset xi consistently.
-    scale = jnp.where(sliding, limit / jnp.where(spring_mag > 0.0, spring_mag, 1.0), 1.0)
-    xi_new = xi_new * scale[:, None]
-    f_t = jnp.where(sliding[:, None], spring * scale[:, None], spring - coef.gamma_t[:, None] * v_t)
+    trial = spring - coef.gamma_t[:, None] * v_t
+    if tangential_cap == "liggghts":
+        spring_mag = safe_norm(spring)
+        limit = mu_s * abs_f_normal
+        sliding = spring_mag > limit
+        # Coulomb: rescale the spring to mu_s |F_n|, no damping; reset xi consistently.
+        scale = jnp.where(sliding, limit / jnp.where(spring_mag > 0.0, spring_mag, 1.0), 1.0)
+        xi_new = xi_new * scale[:, None]
+        f_t = jnp.where(sliding[:, None], spring * scale[:, None], trial)
+    elif tangential_cap == "total":
+        trial_mag = safe_norm(trial)
+        limit = mu_s * jnp.maximum(f_normal, 0.0)
+        sliding = trial_mag > limit
+        scale = jnp.where(sliding, limit / jnp.where(trial_mag > 0.0, trial_mag, 1.0), 1.0)
+        f_t = trial * scale[:, None]
+        k_t = jnp.where(coef.k_t > 0.0, coef.k_t, 1.0)
+        xi_new = jnp.where(sliding[:, None], -f_t / k_t[:, None], xi_new)
+    else:
+        raise ValueError(f"tangential_cap must be 'liggghts' or 'total', got {tangential_cap!r}")
     f_t = jnp.where(touching[:, None], f_t, 0.0)
     xi_new = jnp.where(touching[:, None], xi_new, 0.0)
 

@@ -88,6 +88,7 @@ def _pair_terms(
         roll=roll,
         dt=dt,
         rolling_model=config.rolling_model,
+        tangential_cap=config.tangential_cap,
     )
     force_i = contact.force_i
     if config.cohesion:
@@ -171,6 +172,7 @@ def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, geometry, wa
         roll=roll_in,
         dt=dt,
         rolling_model=config.rolling_model,
+        tangential_cap=config.tangential_cap,
     )
     force_i = contact.force_i
     if any(w.cohesive for w in geometry):

@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxdpi import materials as mat
+from jaxdpi.dem.forces import TANGENTIAL_CAPS
 
 
 class DEMParams(eqx.Module):
@@ -150,6 +151,12 @@ class DEMConfig:
         interactions: species pairs that interact, e.g. ((0,0), (0,1), (1,1)).
         neighbor_method: 'auto', 'brute' (all pairs, small systems) or 'cell'.
         capacity_margin: head-room factor when (re)allocating list capacities.
+        tangential_cap: Coulomb limit of the history tangential force (see
+            :func:`jaxdpi.dem.forces.hertz_mindlin_contact`). 'liggghts' (default, the
+            authors' code): only the spring is capped, at mu_s |F_n| with F_n the signed
+            damped Hertz force; the dashpot is added on top while sticking. 'total': the
+            whole spring + dashpot force is capped at mu_s max(F_n, 0), so |F_t| never
+            exceeds mu_s times the repulsive normal force (rigid-body Coulomb friction).
     """
 
     rolling_model: str = "cdt"
@@ -160,11 +167,16 @@ class DEMConfig:
     interactions: tuple = ((0, 0), (0, 1), (1, 1))
     neighbor_method: str = "auto"
     capacity_margin: float = 1.3
+    tangential_cap: str = "liggghts"
 
     def __post_init__(self):
         if self.rolling_model not in ("cdt", "epsd2", "none"):
             raise ValueError(
                 f"rolling_model must be 'cdt', 'epsd2' or 'none', got {self.rolling_model!r}"
+            )
+        if self.tangential_cap not in TANGENTIAL_CAPS:
+            raise ValueError(
+                f"tangential_cap must be 'liggghts' or 'total', got {self.tangential_cap!r}"
             )
         if self.neighbor_method not in ("auto", "brute", "cell"):
             raise ValueError(
