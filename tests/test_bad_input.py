@@ -63,6 +63,8 @@ def test_bad_params(kwargs, match):
 def test_bad_config_and_walls():
     with pytest.raises(ValueError, match="rolling_model must be"):
         DEMConfig(rolling_model="sds")
+    with pytest.raises(ValueError, match="tangential_cap must be 'liggghts' or 'total'"):
+        DEMConfig(tangential_cap="coulomb")
     with pytest.raises(ValueError, match="skin must be > 0"):
         DEMConfig(skin=0.0)
     with pytest.raises(ValueError, match="radius .cylinder wall, m. must be > 0"):

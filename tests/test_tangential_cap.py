@@ -148,10 +148,8 @@ def test_spinning_sphere_in_the_sticking_regime_recoils_in_both_modes():
     assert tot == pytest.approx(0.1720, abs=2e-3)
 
 
-def test_default_cap_is_liggghts_and_bad_names_are_refused():
+def test_default_cap_is_the_authors_liggghts_cap():
     assert DEMConfig().tangential_cap == "liggghts"
-    with pytest.raises(ValueError, match="tangential_cap"):
-        DEMConfig(tangential_cap="coulomb")
 
 
 def _tangential(force, n):
