@@ -119,7 +119,7 @@ def test_spinning_sphere_near_the_sliding_limit_total_cap_is_closer_to_rigid_bod
     psi = 2: -0.2125, -0.0683, -0.1867 (errors 0.144 and 0.026);
     psi = 3: -0.4750, -0.3849, -0.4578 (errors 0.090 and 0.017).
     'total' still slides throughout, and its remaining error is the attractive tail
-    (see the gross-sliding test); 'liggghts' over-brakes by 16-18 % of mu (1 + e) m v_n.
+    (see the gross-sliding test); 'liggghts' over-brakes by 17-18 % of mu (1 + e) m v_n.
     """
     psis = [2.0, 3.0]
     lig = _impacts("liggghts")(psis)[0]
@@ -136,11 +136,13 @@ def test_spinning_sphere_in_the_sticking_regime_recoils_in_both_modes():
 
     Measured beta_t: liggghts +0.0428, total +0.1720. Rigid theory has no tangential
     compliance; the history spring stores tangential energy and returns part of it
-    (tangential recoil, beta_t > 0, as in Maw, Barber & Fawcett's elastic theory). In
-    'liggghts' the uncapped dashpot brakes the early slip hard and dissipates most of
-    that energy; 'total' lets the contact microslip while F_n is small and recoils
-    more. Rigid-body theory is not the reference here; the values are pinned so that a
-    change of either mode shows.
+    (tangential recoil, beta_t > 0, as in Maw, Barber & Fawcett's elastic theory).
+    Measured tangential impulses: liggghts 0.663, total 0.745 mu (1 + e) m v_n, against
+    the 0.635 that stops the slip. A likely reading (not checked further): in
+    'liggghts' the uncapped dashpot brakes the early slip and dissipates that energy,
+    while 'total' lets the contact slip while F_n is small and then recoils more.
+    Rigid-body theory is not the reference here; the values are pinned so that a change
+    of either mode shows.
     """
     lig = _impacts("liggghts")([1.0])[0][0]
     tot = _impacts("total")([1.0])[0][0]
