@@ -9,7 +9,9 @@ three runs through the same ``step`` function:
 * ``nomodel`` the same coarse grid, no model.
 
 All runs use central advection with Adams–Bashforth 2 (the van Leer limiter
-alone dissipates as much as the model on coarse grids). Recorded
+alone dissipates as much as the model on coarse grids) unless ``--advection`` /
+``--time-scheme`` say otherwise for the coarse runs (the fine reference is
+always central + AB2; the step is the same rule for every scheme). Recorded
 runs: 16³ and 32³ (results/gas_decaying_turbulence_{16,32}.json); at
 ν = 0.004 with 96³ and 128³ references started from the same 128³ field
 (results/gas_decaying_turbulence_nu004_*.json, GAS_VALIDATION_NOTES.md).
@@ -124,6 +126,7 @@ def simulate(
     t_end,
     n_out=20,
     advection="central",
+    time_scheme="ab2",
     n_coarse=None,
     ratio=2.0,
     lowpass_sizes=(),
@@ -136,7 +139,7 @@ def simulate(
     n_steps = int(np.ceil(t_end / min(dt_cfl, dt_diff) / n_out)) * n_out
     dt = t_end / n_steps
     params = cfd.periodic_box(
-        (n,) * 3, h, nu=nu, dt=dt, model=model, advection=advection, time_scheme="ab2"
+        (n,) * 3, h, nu=nu, dt=dt, model=model, advection=advection, time_scheme=time_scheme
     )
     if ratio != 2.0:
         cfg = dataclasses.replace(params.config, test_filter_ratio=ratio)
@@ -170,6 +173,8 @@ def simulate(
     return {
         "n": n,
         "model": model,
+        "advection": advection,
+        "time_scheme": time_scheme,
         "dt": dt,
         "steps": n_steps,
         "wall_s": wall,
@@ -263,7 +268,20 @@ def main(argv=None):
         action="store_true",
         help="also take the 'les' run (same --coarse and --test-filter-ratio) from --reuse",
     )
+    ap.add_argument(
+        "--advection",
+        default="central",
+        choices=["central", "van_leer"],
+        help="advection scheme of the coarse runs (the reference is always central + AB2)",
+    )
+    ap.add_argument(
+        "--time-scheme",
+        default="ab2",
+        choices=["ab2", "euler"],
+        help="time scheme of the coarse runs",
+    )
     args = ap.parse_args(argv)
+    scheme = (args.advection, args.time_scheme)
     lowpass_sizes = sorted(set(args.lowpass or []) | {args.coarse})
     modes = args.modes or args.fine
     coeff = random_modes(modes, k0=args.k0)
@@ -283,9 +301,15 @@ def main(argv=None):
             else:  # older files: ke_lowpass holds their own --coarse
                 assert old_runs["nomodel"]["n"] == args.coarse, "fine run lacks this low-pass"
             runs["fine"] = fine
-        if "nomodel" in old_runs and old_runs["nomodel"]["n"] == args.coarse:
-            runs["nomodel"] = old_runs["nomodel"]
-        if args.reuse_les and "les" in old_runs and old_runs["les"]["n"] == args.coarse:
+
+        def same_scheme(run):  # files before the scheme options hold central + AB2 runs
+            return (run.get("advection", "central"), run.get("time_scheme", "ab2")) == scheme
+
+        nomodel = old_runs.get("nomodel")
+        if nomodel and nomodel["n"] == args.coarse and same_scheme(nomodel):
+            runs["nomodel"] = nomodel
+        les = old_runs.get("les")
+        if args.reuse_les and les and les["n"] == args.coarse and same_scheme(les):
             assert s_old.get("test_filter_ratio", 2.0) == args.test_filter_ratio, s_old
             runs["les"] = old_runs["les"]
     todo = [("fine", args.fine, "none")]
@@ -307,6 +331,7 @@ def main(argv=None):
             ratio=args.test_filter_ratio,
             lowpass_sizes=lowpass_sizes if fine else (),
             spectra=fine,
+            **({} if fine else {"advection": args.advection, "time_scheme": args.time_scheme}),
         )
         print(
             f"{name}: {n}^3 {model}, {runs[name]['steps']} steps, {runs[name]['wall_s']:.1f} s, "
@@ -353,6 +378,8 @@ def main(argv=None):
         "k0": args.k0,
         "modes": modes,
         "test_filter_ratio": args.test_filter_ratio,
+        "advection": args.advection,
+        "time_scheme": args.time_scheme,
     }
     print(json.dumps(summary, indent=2))
     _save(args.out, summary, runs)

@@ -43,6 +43,28 @@ def wall_units(spacing, mean_speed=30.3, diameter=7e-3, nu=1.5e-5):
 PROFILE_X_MM = (0, 2, 5, 10, 15, 20, 25, 30, 35, 40)
 
 
+def snapshot_wall_figures(velocity, pressure, spacing, origin, nu=1.5e-5, rho=1.2):
+    """Section-mean pressures at ``PROFILE_X_MM`` [Pa] and the resolved viscous wall
+    shear [Pa] of one cell-centred snapshot (velocity (nx, ny, nz, 3) [m/s],
+    pressure (nx, ny, nz) [Pa]); see :func:`wall_shear`."""
+    from jaxdpi.cfd import ScreenHaler
+
+    geom = ScreenHaler()
+    nx, ny, nz = pressure.shape
+    x0, y0, z0 = origin
+    xs = x0 + (np.arange(nx) + 0.5) * spacing
+    ys = y0 + (np.arange(ny) + 0.5) * spacing
+    zs = z0 + (np.arange(nz) + 0.5) * spacing
+    x, y, z = np.meshgrid(xs, ys, zs, indexing="ij")
+    phi = np.asarray(geom.sdf(x, y, z))
+    gas = phi < 0
+    rows = [int(np.argmin(np.abs(xs - xc * 1e-3))) for xc in PROFILE_X_MM]
+    profile = [float(pressure[i][gas[i]].mean()) for i in rows]
+    band = gas & (phi > -1.5 * spacing) & (x > 10e-3) & (x < 30e-3)
+    speed = np.linalg.norm(velocity, axis=-1)
+    return profile, float((rho * nu * speed[band] / (-phi[band])).mean())
+
+
 def wall_shear(out, spacing, nu=1.5e-5, rho=1.2):
     """Wall shear in the straight tube [Pa], averaged over the last half of the snapshots.
 
@@ -67,20 +89,11 @@ def wall_shear(out, spacing, nu=1.5e-5, rho=1.2):
     for path in files:
         snap = hdf5_fields.read_snapshot(path)
         a = snap["attrs"]
-        nx, ny, nz = (int(v) for v in a["shape"])
-        x0, y0, z0 = a["origin"]
-        xs = x0 + (np.arange(nx) + 0.5) * spacing
-        ys = y0 + (np.arange(ny) + 0.5) * spacing
-        zs = z0 + (np.arange(nz) + 0.5) * spacing
-        x, y, z = np.meshgrid(xs, ys, zs, indexing="ij")
-        phi = geom.sdf(x, y, z)
-        gas = phi < 0
-        p = snap["pressure"]
-        rows = [int(np.argmin(np.abs(xs - xc * 1e-3))) for xc in PROFILE_X_MM]
-        profiles.append([float(p[i][gas[i]].mean()) for i in rows])
-        band = gas & (phi > -1.5 * spacing) & (x > 10e-3) & (x < 30e-3)
-        speed = np.linalg.norm(snap["velocity"], axis=-1)
-        shears.append(float((rho * nu * speed[band] / (-phi[band])).mean()))
+        profile, shear = snapshot_wall_figures(
+            snap["velocity"], snap["pressure"], spacing, a["origin"], nu=nu, rho=rho
+        )
+        profiles.append(profile)
+        shears.append(shear)
     profile = np.mean(profiles, axis=0)
     p_at = dict(zip(PROFILE_X_MM, profile, strict=True))
     dpdx = (p_at[30] - p_at[10]) / 20e-3

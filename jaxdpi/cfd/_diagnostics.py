@@ -49,3 +49,50 @@ def inlet_outlet(params: GasParams, state: GasState) -> dict:
         out["dp"] = out["p_in"] - out["p_out"]
     out["max_speed"] = float(max(np.abs(np.asarray(c)).max() for c in state.u))
     return out
+
+
+def dissipation_rates(params: GasParams, state: GasState) -> dict:
+    """Kinetic-energy dissipation rates of the spatial operators on ``state`` [W].
+
+    Each rate is ``−ρ h³ Σ_faces (1 − χ) u · T(u)`` for one explicit tendency T
+    (the discrete power it removes from the resolved flow; solid faces excluded):
+
+    - ``resolved_viscous``: T = ∇·(ε ν (∇u + ∇uᵀ)), molecular viscosity only;
+    - ``subgrid``: the part of the stress divergence due to ν_t (``state.nu_t``,
+      the eddy viscosity of the last step) — what the model removes;
+    - ``numerical_advection``: T = A_scheme(u) − A_central(u), the configured
+      advection minus the central (kinetic-energy-conserving) discretisation of
+      the same flux divergence, at the run's Δt: the dissipation the limiter adds.
+      Zero by construction for ``advection="central"``.
+
+    Only the first is a whole budget term of its own; the last two are the
+    extra power removed by the model and by the limiter (up to their small
+    share of the fluxes through the inlet and outlet faces). Ratios
+    such as ``numerical_advection / subgrid`` say whether the scheme does the
+    model's job (issue 13). Time-integration errors are not included.
+    """
+    import dataclasses
+
+    import jax.numpy as jnp
+
+    from jaxdpi.cfd import _momentum as mom
+
+    cfg = params.config
+    central = dataclasses.replace(cfg, advection="central")
+    nu = params.nu
+    visc_mol = mom.viscous(cfg, state.u, state.eps, nu)
+    visc_all = mom.viscous(cfg, state.u, state.eps, nu + state.nu_t)
+    adv = mom.advection(cfg, state.u, state.eps, params.dt)
+    adv_c = mom.advection(central, state.u, state.eps, params.dt)
+    weight = float(params.rho) * cfg.spacing**3
+
+    def power(terms):
+        return -weight * float(
+            sum(jnp.sum((1.0 - c) * v * t) for c, v, t in zip(params.chi, state.u, terms))
+        )
+
+    return {
+        "resolved_viscous": power(visc_mol),
+        "subgrid": power(tuple(a - b for a, b in zip(visc_all, visc_mol, strict=True))),
+        "numerical_advection": power(tuple(a - b for a, b in zip(adv, adv_c, strict=True))),
+    }
