@@ -33,7 +33,8 @@ steps of the coupled block at growing sizes (``--paper-sizes`` particles, capped
 case's own count). The DEM cost of the full case is extrapolated from the two largest
 sizes by a power law in the particle count, for 0.07 s simulated at the advisor's DEM
 step for the real stiffness (1e9 Pa) and the softened one (1e7 Pa, the CLI default);
-gas (``cfd.step`` on the ``--paper-spacing`` grid, Δt_CFD = 1e-5 s as the authors) and
+gas (``cfd.step`` on the ``--paper-spacing`` grid at the gas scheme's own stable Δt_CFD for
+a run to 0.07 s; the authors' implicit 1e-5 s is beyond the explicit scheme's limit) and
 coupling (measured at each size, extrapolated linearly in the particle count) are added.
 
     python benchmarks/bench_inhaler.py [--pile PATH] [--quick] [--skip-paper]
@@ -64,7 +65,7 @@ from jaxdpi.coupling import step as cstep
 from jaxdpi.scenarios import inhaler as inh
 
 PAPER_TIME = 0.07  # s simulated (paper)
-PAPER_DT_CFD = 1e-5  # s (authors)
+PAPER_DT_CFD = 1e-5  # s (authors, implicit PISO); ours is the explicit scheme's own step
 STIFFNESS = {"E1e9": 1e9, "E1e7": 1e7}  # real, softened (CLI default young_sim)
 
 
@@ -73,6 +74,12 @@ def _parse(argv):
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--pile", default=None, help="pile.npz of a `jaxdpi inhaler` run to time")
+    ap.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE.toml",
+        help="`jaxdpi inhaler` settings for part 1 instead of the defaults (e.g. another gas scheme)",
+    )
     ap.add_argument(
         "--settle-time",
         type=float,
@@ -220,7 +227,7 @@ def default_case(args, say):
     from jaxdpi.dem import DEMConfig, Simulation, advise
     from jaxdpi.geometry import ScreenHalerGeometry
 
-    cfg = cli.resolve_settings(argparse.Namespace(config=None))
+    cfg = cli.resolve_settings(argparse.Namespace(config=args.config))
     cfg["coupling"].setdefault("cfd_dt", None)  # read by cli._gas, absent from the schema
     if args.settle_time is not None:
         cfg["run"]["settle_time"] = args.settle_time
@@ -413,9 +420,13 @@ def paper_case(args, say):
     cfg = cli.resolve_settings(argparse.Namespace(config=None))
     cfg["coupling"].setdefault("cfd_dt", None)
     cfg["gas"]["spacing"] = args.paper_spacing
-    # Gas at the authors' Δt_CFD; its cost per step does not depend on Δt.
+    # Gas at its own stable step for the run (0.9 x safe at the top speed of a run to
+    # end_time): the authors' 1e-5 s (implicit) is refused by the explicit scheme.
     gas = cli._gas(cfg)
-    gas = eqx.tree_at(lambda g: g.dt, gas, jnp.asarray(PAPER_DT_CFD))
+    say(
+        f"paper gas step {float(gas.dt):.3g} s ({gas.config.advection} + "
+        f"{gas.config.time_scheme}; authors {PAPER_DT_CFD:g} s)"
+    )
     sizes = sorted(int(float(s)) for s in args.paper_sizes.split(","))
     out = {}
     gas_step_s = args.paper_gas_step_s
@@ -489,7 +500,7 @@ def paper_case(args, say):
         b = max(b, 1.0)
         t_case = t2 * (n_case / n2) ** b
         c_case = c2 * n_case / n2
-        gas_steps = PAPER_TIME / PAPER_DT_CFD
+        gas_steps = PAPER_TIME / float(gas.dt)
         extrap = "measured" if n2 == n_case else f"extrapolated from {n2} particles"
         if args.quick:
             extrap += "; SMOKE RUN, tiny piles: not a projection"

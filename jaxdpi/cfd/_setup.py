@@ -18,10 +18,12 @@ AIR_RHO = 1.2  # kg/m³, air at 20 °C
 AIR_NU = 1.5e-5  # m²/s
 CFL_MAX = 0.5  # Courant number on the peak *inlet* speed behind the screen-haler's default Δt
 DIFFUSION_MAX = 1.0 / 6.0  # ν Δt / h² bound of explicit 3-D diffusion (forward Euler)
-# Jets in the screen-haler reach 1.8–1.9 × the inlet speed (0.2 and 0.5 mm runs,
-# GAS_NOTES.md: max|u| 54–57 m/s at 30 m/s inlet, Courant ≤ 0.88 with Δt =
-# 0.45 h/U); the advisor is given twice the inlet speed as the flow's peak.
-JET_SPEED_FACTOR = 2.0
+# Peak speed / inlet speed the screen-haler's default step is designed for, per
+# advection scheme. Van Leer: jets reach 1.8–1.9 × the inlet speed (0.2 and 0.5 mm
+# runs, GAS_NOTES.md: max|u| 54–57 m/s at 30 m/s inlet). Central (not dissipative,
+# resolves more of the turbulence): 2.1–2.3 × at 0.5 mm (max|u| 65–70 m/s at 30.3 m/s,
+# experiments/gas_les_scheme.py, GAS_VALIDATION_NOTES.md), so 2.5 keeps a margin.
+JET_SPEED_FACTOR = {"van_leer": 2.0, "central": 2.5}
 # Smallest inlet speed [m/s] a screen-haler time step is designed for (see screen_haler).
 MIN_DESIGN_SPEED = 1.0
 MIN_CELLS_ACROSS = 8
@@ -201,6 +203,8 @@ def screen_haler(
     cs=0.17,
     variable_eps=False,
     until=None,
+    advection="central",
+    time_scheme="ab2",
 ):
     """Parameters for the screen-haler (PHYSICS.md §6).
 
@@ -210,14 +214,22 @@ def screen_haler(
         ``t_ramp`` [s] unless ``ramp_rate`` is given. Default 70.
       ramp_rate: inlet acceleration [m/s²] (paper: 150, 75); the plateau is
         then ``peak_flow_lpm`` (default 70 L/min).
-      dt: time step [s]; ``None`` picks 0.9 × :func:`safe_time_step` for a
-        peak speed of :data:`JET_SPEED_FACTOR` × the inlet speed (Courant
-        ≈ 0.45 on the inlet speed, as before the combined condition; 0.7 %
-        shorter at 0.2 mm, 0.3 % at 0.5 mm).
+      dt: time step [s]; ``None`` picks 0.9 × :func:`safe_time_step` of the
+        scheme for a peak speed of :data:`JET_SPEED_FACTOR` × the inlet speed.
       model: ``"dynamic"``, ``"smagorinsky"`` or ``"none"``.
       geometry: a :class:`ScreenHaler` (default: the paper's).
       rho, nu: gas density [kg/m³] and kinematic viscosity [m²/s] (air).
       cs: Smagorinsky constant; variable_eps: ε-weighted pressure solve.
+      advection, time_scheme: the discretisation, as :class:`GasConfig`
+        (``"central"``/``"van_leer"``, ``"ab2"``/``"euler"``); the default Δt
+        follows the scheme's own stability condition. The default, central +
+        AB2, is the LES scheme chosen from measurements (issue 13,
+        experiments/GAS_VALIDATION_NOTES.md): van Leer's limiter removed 3.9 ×
+        the sub-grid model's dissipation from the screen-haler's flow at 0.5 mm,
+        lost 14 % of the flux of a laminar Re = 100 pipe along the grid's
+        diagonal (central: 1.8 %), and put the coarse decaying-turbulence runs
+        further from the resolved reference. It costs a 6.7× shorter step on
+        the 70 L/min plateau at 0.5 mm (1.11e-6 against 7.44e-6 s).
       until: time [s] the run ends at, or ``None``. A run that stops during the
         ramp never sees the plateau speed: the time step is then set, and
         checked, for the largest inlet speed it reaches, min(rate · until,
@@ -258,6 +270,8 @@ def screen_haler(
         inlet=(2, 1),
         model=model,
         variable_eps=variable_eps,
+        advection=advection,
+        time_scheme=time_scheme,
     )
     chi, chi_c = geo.indicators(config, geom.sdf)
     profile = geo.inlet_profile(config, geom.sdf)
@@ -274,7 +288,7 @@ def screen_haler(
     # transient move the gas at ~0.1-1 m/s regardless (measured: Courant 1.38 at
     # 0.33 m/s with a 2.1 ms step in a 0.1 ms coupled run). Design for >= 1 m/s.
     reached = max(reached, min(peak, MIN_DESIGN_SPEED))
-    jet = JET_SPEED_FACTOR * reached
+    jet = JET_SPEED_FACTOR[advection] * reached
     if dt is None:
         dt = 0.9 * safe_time_step(
             spacing, jet, nu, advection=config.advection, time_scheme=config.time_scheme

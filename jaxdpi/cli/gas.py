@@ -45,6 +45,16 @@ def schema():
                 "dynamic", str, "", "sub-grid model", choices=("dynamic", "smagorinsky", "none")
             ),
             "snapshots": Key(4, int, "", "HDF5 snapshots (one per chunk)", ge=1),
+            "advection": Key(
+                "central",
+                str,
+                "",
+                "advection scheme (van_leer: limited, numerically dissipative, longer step)",
+                choices=("central", "van_leer"),
+            ),
+            "time_scheme": Key(
+                "ab2", str, "", "time scheme of the explicit terms", choices=("ab2", "euler")
+            ),
         }
     }
 
@@ -86,6 +96,15 @@ def add_parser(subparsers):
     p.add_argument("--dt", type=float, default=keep, help="time step [s] (default 0.9 x safe)")
     p.add_argument("--model", choices=["dynamic", "smagorinsky", "none"], default=keep)
     p.add_argument("--snapshots", type=int, default=keep, help="number of HDF5 snapshots (4)")
+    p.add_argument(
+        "--advection",
+        choices=["central", "van_leer"],
+        default=keep,
+        help="advection scheme (central; van_leer is limited and numerically dissipative)",
+    )
+    p.add_argument(
+        "--time-scheme", choices=["ab2", "euler"], default=keep, help="time scheme (ab2)"
+    )
     p.add_argument("--out", default="gas_out", help="output directory")
     p.add_argument(
         "--resume",
@@ -121,6 +140,8 @@ RUN_SETTINGS = (
     "dt",
     "model",
     "snapshots",
+    "advection",
+    "time_scheme",
 )
 
 
@@ -195,6 +216,8 @@ def main(args) -> int:
             t_ramp=args.t_ramp,
             dt=args.dt,
             model=args.model,
+            advection=args.advection,
+            time_scheme=args.time_scheme,
         )
         if args.time <= 0:
             raise ValueError(f"--time={args.time!r} must be a positive number")
@@ -212,6 +235,7 @@ def main(args) -> int:
     say(
         f"[gas] grid {cfg.shape} = {cfg.shape[0] * cfg.shape[1] * cfg.shape[2]} cells, "
         f"h = {cfg.spacing * 1e3:.3g} mm, dt = {float(params.dt):.3g} s, model {cfg.model}, "
+        f"{cfg.advection} + {cfg.time_scheme}, "
         f"peak inlet {float(params.inlet_peak):.2f} m/s, ramp {float(params.inlet_rate):.1f} m/s^2"
     )
     n_chunks, per_chunk = _run.chunking(params, args.time, args.snapshots)
@@ -294,6 +318,8 @@ def main(args) -> int:
         "t_end_s": float(state.t),
         "steps": int(state.n),
         "model": cfg.model,
+        "advection": cfg.advection,
+        "time_scheme": cfg.time_scheme,
         "seconds_per_step": s_per_step,
         "seconds_per_step_excludes_compile": excludes_compile,
         **diag,

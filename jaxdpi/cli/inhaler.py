@@ -78,6 +78,16 @@ def schema():
             "model": Key(
                 "dynamic", str, "", "sub-grid model", choices=("dynamic", "smagorinsky", "none")
             ),
+            "advection": Key(
+                "central",
+                str,
+                "",
+                "advection scheme (van_leer: limited, numerically dissipative, longer step)",
+                choices=("central", "van_leer"),
+            ),
+            "time_scheme": Key(
+                "ab2", str, "", "time scheme of the explicit terms", choices=("ab2", "euler")
+            ),
         },
         "coupling": {
             "drag_law": Key(
@@ -257,6 +267,8 @@ def _gas(cfg):
         ramp_rate=g["ramp_rate"],
         t_ramp=g["t_ramp"],
         model=g["model"],
+        advection=g["advection"],
+        time_scheme=g["time_scheme"],
         variable_eps=True,
         until=cfg["run"]["end_time"],
         dt=cfg["coupling"]["cfd_dt"],

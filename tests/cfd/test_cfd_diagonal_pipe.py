@@ -17,16 +17,17 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "experime
 from gas_diagonal_pipe import run_case  # noqa: E402
 
 
-def test_diagonal_pipe_8_cells_re_10_steady_and_flux_within_10_percent():
-    """Coarsest grid, van Leer + Euler at the advised step (0.9 ×).
+def test_diagonal_pipe_8_cells_re_100_central_ab2_flux_within_3_percent():
+    """Coarsest grid at the highest Re of the study, with the screen-haler's LES scheme
+    (central + AB2, issue 13) at its advised step (0.9 ×).
 
-    Measured: flux −6.5 %, flux-radius offset −0.07 h, centreline −7.1 %
-    (14³ box, 351 steps).
+    Measured: flux −2.61 %, flux-radius offset −0.026 h (14³ box, 2166 steps); van Leer +
+    Euler gives −28.5 % here (GAS_VALIDATION_NOTES.md, the diagonal-pipe table).
     """
-    row = run_case(8, 10.0, "van_leer", "euler", 0.9, log=lambda m: None)
+    row = run_case(8, 100.0, "central", "ab2", 0.9, log=lambda m: None)
     assert row["converged"]
-    assert abs(row["flux_err"]) < 0.10, row
-    assert abs(row["r_flux_offset_h"]) < 0.2, row
+    assert abs(row["flux_err"]) < 0.03, row
+    assert abs(row["r_flux_offset_h"]) < 0.05, row
 
 
 @pytest.mark.slow

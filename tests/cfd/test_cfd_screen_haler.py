@@ -17,7 +17,9 @@ def test_volume_flux_inlet_to_outlet_within_one_percent():
     lost; the discrete total including the solid is conserved to round-off.
     """
     params = cfd.screen_haler(COARSE, peak_flow_lpm=70.0, t_ramp=1e-3)
-    state = cfd.advance_jit(params, cfd.init_state(params), 300)
+    # 3.9 ms: the 1 ms ramp and ~1.5 flow-through times of the plateau, whatever the step.
+    n_steps = int(np.ceil(3.9e-3 / float(params.dt)))
+    state = cfd.advance_jit(params, cfd.init_state(params), n_steps)
     h = params.config.spacing
     u = [np.asarray(c) for c in state.u]
     chi = [np.asarray(c) for c in params.chi]
@@ -78,7 +80,7 @@ def test_a_very_short_run_still_gets_a_step_for_one_metre_per_second():
     short = cfd.screen_haler(0.5e-3, until=1e-4)
     floor = safe_time_step(
         0.5e-3,
-        _setup.JET_SPEED_FACTOR * _setup.MIN_DESIGN_SPEED,
+        _setup.JET_SPEED_FACTOR[short.config.advection] * _setup.MIN_DESIGN_SPEED,
         1.5e-5,
         advection=short.config.advection,
         time_scheme=short.config.time_scheme,
@@ -90,7 +92,7 @@ def test_a_very_short_run_still_gets_a_step_for_one_metre_per_second():
     assert reached > _setup.MIN_DESIGN_SPEED
     expected = safe_time_step(
         0.5e-3,
-        _setup.JET_SPEED_FACTOR * reached,
+        _setup.JET_SPEED_FACTOR[long.config.advection] * reached,
         1.5e-5,
         advection=long.config.advection,
         time_scheme=long.config.time_scheme,
