@@ -1,8 +1,10 @@
-"""Atomic writes (HDF5 and text): change a temporary copy, then ``os.replace`` it over the file.
+"""Atomic writes (HDF5, text, any file by name): write a temporary file, then ``os.replace``.
 
 An interrupted write (Ctrl-C, a full disk, a crash) leaves either the old file or the
 new one, never a half-written file. Used by every results file that is appended to as
-a run goes (:mod:`jaxdpi.io.hdf5_results`, :mod:`jaxdpi.io.sweep_results`).
+a run goes (:mod:`jaxdpi.io.hdf5_results`, :mod:`jaxdpi.io.sweep_results`), by the
+JSON summaries and XDMF sidecars (:func:`atomic_write_text`) and by figures and
+``.npz`` files (:func:`atomic_write_file`).
 """
 
 from __future__ import annotations
@@ -33,6 +35,28 @@ def atomic_h5(path, write, copy: bool = True) -> None:
             mode = "w"
         with h5py.File(tmp, mode) as f:
             write(f)
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are for sharing
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def atomic_write_file(path, write) -> None:
+    """Have ``write(tmp_path)`` write the file, then move it over ``path`` atomically (0644).
+
+    For writers that want a file name rather than a stream (``fig.savefig``,
+    ``np.savez``): the temporary name sits next to ``path`` and ends in the same suffix,
+    so writers that choose a format by the suffix (or append one) see the real one.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}"
+    )
+    os.close(fd)
+    try:
+        write(tmp)
         os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are for sharing
         os.replace(tmp, path)
     except BaseException:

@@ -1,10 +1,11 @@
 """HDF5 results of an inhaler run (``OUT/inhaler.h5``), rewritten atomically at every output.
 
-Schema (every dataset has a ``units`` attribute and an ``axes`` attribute naming its
-dimensions):
+Schema (every dataset has a ``units`` attribute, "1" for dimensionless values, counts and
+flags, and an ``axes`` attribute naming its dimensions; :mod:`jaxdpi.io.describe`):
 
 * root attributes: ``config_toml`` (the whole resolved configuration), ``jaxdpi_version``,
-  ``jax_version``, ``device``, ``time`` (s, simulated time of this write), ``finished``.
+  ``jax_version``, ``device`` ("<platform>/<kind>", :func:`jaxdpi.io.describe.provenance`),
+  ``time`` (s, simulated time of this write), ``finished``.
 * ``/particles``: per particle (axis ``particle``): ``pid``, ``species`` (0 carrier,
   1 API), ``radius`` (m, simulated sphere), ``primaries`` (primary particles each stands
   for), ``agglomerate`` (id of the agglomerate it started in).
@@ -16,7 +17,8 @@ dimensions):
 * ``/timeseries``: per output (axis ``output``): ``time`` (s), ``inlet_speed`` (m/s),
   ``carriers_inside`` (fraction of carrier primaries), ``api_exited``, ``df_exit``,
   ``fpf_exit``, ``df_dose``, ``fpf_dose``, ``df_inside``, ``api_on_walls`` (fractions of
-  API primaries), ``dp`` (Pa, inlet − outlet), ``courant`` (-), ``max_gas_speed`` (m/s).
+  API primaries; units "1", the fraction named by a ``meaning`` attribute), ``dp`` (Pa,
+  inlet − outlet), ``courant`` (1), ``max_gas_speed`` (m/s).
 * ``/frames``: particle frames for ParaView (``inhaler_particles.xdmf``): ``x`` (m,
   (frame, particle, xyz)), ``time`` (s, (frame,)), ``radius``, ``species``.
 * ``/summary``: attributes of :func:`jaxdpi.scenarios.inhaler.exit_summary` at this write.
@@ -28,28 +30,21 @@ import h5py
 import numpy as np
 
 from jaxdpi.io.atomic import atomic_h5
-
-
-def _dataset(group, name, data, units, axes):
-    d = group.create_dataset(name, data=np.asarray(data))
-    d.attrs["units"] = units
-    d.attrs["axes"] = axes
-    return d
-
+from jaxdpi.io.describe import dataset as _dataset
 
 PARTICLE_FIELDS = {
-    "pid": ("-", "particle"),
-    "species": ("-", "particle"),
+    "pid": ("1", "particle"),
+    "species": ("1", "particle"),
     "radius": ("m", "particle"),
-    "primaries": ("-", "particle"),
-    "agglomerate": ("-", "particle"),
+    "primaries": ("1", "particle"),
+    "agglomerate": ("1", "particle"),
 }
 EXIT_FIELDS = {
     "exit_time": ("s", "particle"),
-    "exit_position": ("m", "particle, xyz"),
-    "exit_detached": ("-", "particle"),
-    "exit_fine": ("-", "particle"),
-    "exit_members": ("-", "particle"),
+    "exit_position": ("m", "particle,xyz"),
+    "exit_detached": ("1", "particle"),
+    "exit_fine": ("1", "particle"),
+    "exit_members": ("1", "particle"),
     "detach_time": ("s", "particle"),
     "detach_x": ("m", "particle"),
 }
@@ -57,9 +52,10 @@ SERIES_UNITS = {
     "time": "s",
     "inlet_speed": "m/s",
     "dp": "Pa",
-    "courant": "-",
+    "courant": "1",
     "max_gas_speed": "m/s",
 }
+SERIES_MEANING = {"carriers_inside": "fraction of carrier primaries"}
 
 
 def write_results(
@@ -78,12 +74,14 @@ def write_results(
             _dataset(g, k, exits[k], u, a)
         g = f.create_group("timeseries")
         for k, v in series.items():
-            _dataset(g, k, v, SERIES_UNITS.get(k, "fraction of API primaries"), "output")
+            d = _dataset(g, k, v, SERIES_UNITS.get(k, "1"), "output")
+            if k not in SERIES_UNITS:
+                d.attrs["meaning"] = SERIES_MEANING.get(k, "fraction of API primaries")
         g = f.create_group("frames")
-        _dataset(g, "x", frames["x"], "m", "frame, particle, xyz")
+        _dataset(g, "x", frames["x"], "m", "frame,particle,xyz")
         _dataset(g, "time", frames["time"], "s", "frame")
         _dataset(g, "radius", particles["radius"], "m", "particle")
-        _dataset(g, "species", np.asarray(particles["species"], np.int32), "-", "particle")
+        _dataset(g, "species", np.asarray(particles["species"], np.int32), "1", "particle")
         g = f.create_group("summary")
         for k, v in summary.items():
             g.attrs[k] = v
