@@ -1,26 +1,33 @@
 """HDF5 results of microscale sweeps (h5py), written atomically and resumable.
 
-Schema ``jaxdpi.microscale/1`` (one file, ``results.h5``)::
+Schema ``jaxdpi.microscale/1`` (one file, ``results.h5``). Every dataset has a ``units``
+attribute ("1": dimensionless or a count) and an ``axes`` attribute naming its
+dimensions, slowest first (:mod:`jaxdpi.io.describe`)::
 
-    /                      attrs: schema, jaxdpi_version, created (UTC ISO), config_toml
-                           (the full configuration as TOML text), config_hash (sha256)
-    /params/<name>         dataset: every DEMParams field (SI units)
+    /                      attrs: schema, jaxdpi_version, jax_version, device
+                           ("<platform>/<kind>" of jax.devices()[0]), created (UTC ISO),
+                           config_toml (the full configuration as TOML text),
+                           config_hash (sha256)
+    /params/<name>         dataset: every DEMParams field (SI units, :data:`PARAM_FIELDS`)
     /points/<point>/       one group per finished sweep point, <point> =
                            "<target>_<angle>_N<factor>_<method>", attrs: target,
                            angle_deg, factor, method, n_sim, wall_time_s, finished=1 and
                            every ImpactSpec field (prefix impact_)
-        seed        (S,)        int    formation seeds (-1: given positions)
-        speed       (V,)        m/s    normal impact speeds
-        df, fpf     (S, V)      -      dispersion / fine particle fraction (primaries)
-        size_fraction (S, V, K) -      fraction of API released in clusters of k=1..K API
-        n_clusters  (S, V)      int
-        settled     (S, V)      bool   stopping rule met (else max_time reached)
-        t_settled, t_end (S, V) s
-        steps       (S, V)      int
-        api_positions (S, n_sim, 3) m  API relative to the carrier (agglomerate A)
-        api_positions_b (S, n_sim, 3) m  agglomerate B (pair tests only)
-        frames/x    (S*V, N, 3) m      optional final particle positions (seed-major)
-        frames/radius, frames/species (N,)
+        seed        (seed,)              1    formation seeds (-1: given positions)
+        speed       (speed,)             m/s  normal impact speeds
+        df, fpf     (seed, speed)        1    dispersion / fine particle fraction (primaries)
+        size_fraction (seed, speed, cluster_size)  1  fraction of API released in
+                                              clusters of k=1..K API
+        n_clusters  (seed, speed)        1
+        settled     (seed, speed)        1    bool: stopping rule met (else max_time)
+        t_settled, t_end (seed, speed)   s
+        steps       (seed, speed)        1
+        api_positions (seed, api, xyz)   m    API relative to the carrier (agglomerate A)
+        api_positions_b (seed, api, xyz) m    agglomerate B (pair tests only)
+        frames/x    (frame, particle, xyz) m  optional final particle positions, one frame
+                                              per run (S*V, seed-major)
+        frames/time (frame,)             s    simulated time of each frame (the run's t_end)
+        frames/radius (particle,) m, frames/species (particle,) 1
 
 Atomic writes: every change is made on a temporary copy next to the file, then moved
 over it with ``os.replace``; an interrupted run leaves either the old or the new file,
@@ -37,11 +44,64 @@ import tempfile
 from pathlib import Path
 
 import h5py
-import numpy as np
 
 from jaxdpi.io.atomic import atomic_h5, refuse_other_run
+from jaxdpi.io.describe import dataset, provenance
 
 SCHEMA = "jaxdpi.microscale/1"
+
+# (units, axes) of every dataset a point may hold; a name not listed is refused, so no
+# dataset reaches the file without its units.
+POINT_FIELDS = {
+    "seed": ("1", "seed"),
+    "speed": ("m/s", "speed"),
+    "df": ("1", "seed,speed"),
+    "fpf": ("1", "seed,speed"),
+    "size_fraction": ("1", "seed,speed,cluster_size"),
+    "n_clusters": ("1", "seed,speed"),
+    "settled": ("1", "seed,speed"),
+    "t_settled": ("s", "seed,speed"),
+    "t_end": ("s", "seed,speed"),
+    "steps": ("1", "seed,speed"),
+    "api_positions": ("m", "seed,api,xyz"),
+    "api_positions_b": ("m", "seed,api,xyz"),
+}
+FRAME_FIELDS = {
+    "x": ("m", "frame,particle,xyz"),
+    "time": ("s", "frame"),
+    "radius": ("m", "particle"),
+    "species": ("1", "particle"),
+}
+# DEMParams fields (see jaxdpi.dem.DEMParams); per-species pairs have axis "species".
+PARAM_FIELDS = {
+    "young": ("Pa", "species"),
+    "poisson": ("1", "species"),
+    "young_wall": ("Pa", ""),
+    "poisson_wall": ("1", ""),
+    "restitution": ("1", ""),
+    "restitution_wall": ("1", ""),
+    "mu_s": ("1", ""),
+    "mu_s_wall": ("1", ""),
+    "mu_r": ("1", ""),
+    "mu_r_wall": ("1", ""),
+    "hamaker": ("J", ""),
+    "hamaker_wall": ("J", ""),
+    "s_min": ("m", ""),
+    "gravity": ("m/s^2", "xyz"),
+    "soft_theta": ("1", ""),
+    "soft_shift": ("m", ""),
+    "soft_gap": ("m", ""),
+}
+
+
+def _described(group, name, value, table, what):
+    if name not in table:
+        raise ValueError(
+            f"{what} dataset {name!r} has no units: add it to jaxdpi.io.hdf5_results "
+            f"(known: {', '.join(table)})"
+        )
+    units, axes = table[name]
+    return dataset(group, name, value, units, axes)
 
 
 def check_writable(folder) -> Path:
@@ -83,25 +143,28 @@ class ResultsFile:
         atomic_h5(self.path, write, copy=copy)
 
     def _write_header(self, f, params):
-        from jaxdpi import __version__
-
         f.attrs["schema"] = SCHEMA
-        f.attrs["jaxdpi_version"] = __version__
+        for key, value in provenance().items():
+            f.attrs[key] = value
         f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
         f.attrs["config_toml"] = self.config_toml
         f.attrs["config_hash"] = self.hash
         g = f.create_group("params")
         if params is not None:
             for name in type(params).__dataclass_fields__:
-                g.create_dataset(name, data=np.asarray(getattr(params, name)))
+                _described(g, name, getattr(params, name), PARAM_FIELDS, "params")
         f.create_group("points")
 
     def write_point(self, name: str, data: dict, attrs: dict, frames: dict | None = None):
         """Add (or replace) one finished point atomically.
 
         Args:
-            name: point name. data: name -> array (see the schema). attrs: scalars.
-            frames: optional {'x': (F, N, 3), 'radius': (N,), 'species': (N,)}.
+            name: point name. data: name -> array (see the schema; names in
+                :data:`POINT_FIELDS`). attrs: scalars.
+            frames: optional {'x': (F, N, 3) m, 'time': (F,) s, 'radius': (N,) m,
+                'species': (N,)}.
+        Raises:
+            ValueError for a dataset name without units (nothing is written).
         """
 
         def write(f):
@@ -110,13 +173,13 @@ class ResultsFile:
                 del pts[name]
             g = pts.create_group(name)
             for key, value in data.items():
-                g.create_dataset(key, data=np.asarray(value))
+                _described(g, key, value, POINT_FIELDS, "point")
             for key, value in attrs.items():
                 g.attrs[key] = value
             if frames is not None:
                 fr = g.create_group("frames")
                 for key, value in frames.items():
-                    fr.create_dataset(key, data=np.asarray(value))
+                    _described(fr, key, value, FRAME_FIELDS, "frames")
             g.attrs["finished"] = 1
 
         self._atomic(write)

@@ -227,6 +227,7 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
             one = agglomerate_particles(spec, formed_a.api_positions[0])
             frames = {
                 "x": r.final_x,
+                "time": np.asarray(r.t_end),  # each frame is one run's end state
                 "radius": np.tile(np.asarray(one.radius), n_body),
                 "species": np.tile(np.asarray(one.species), n_body),
             }
@@ -238,6 +239,7 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
                 f"/points/{name}/frames",
                 r.final_x.shape[0],
                 r.final_x.shape[1],
+                times=frames["time"],
             )
         summary[name] = dict(_summarise(data), wall_time_s=wall, skipped=False)
         log(f"[{k + 1}/{len(points)}] {name}: done in {wall:.1f} s")
