@@ -228,6 +228,10 @@ def main(args) -> int:
         snapshots, start_chunk, stats = [], 0, None
     ck.extra = lambda: {"snapshots": snapshots}
     names = {"velocity": 3, "pressure": 1, "nu_t": 1, "eps": 1}
+    # every snapshot carries the run's settings, dt as resolved (None means "automatic")
+    run_toml = config.to_toml(
+        {"gas": {**settings, "dt": float(params.dt)}}, schema(), comments=False
+    )
     n_total = n_chunks * per_chunk
     bar = Progress(
         n_total, "[gas]", enabled=not quiet, initial=start_chunk * per_chunk, unit="steps"
@@ -255,6 +259,7 @@ def main(args) -> int:
             spacing=cfg.spacing,
             origin=cfg.origin,
             shape=cfg.shape,
+            config_toml=run_toml,
         )
         snapshots.append((float(s.t), name))
         xdmf_fields.write_xdmf(

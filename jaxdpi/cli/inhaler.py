@@ -369,10 +369,8 @@ def _load_pile(path):
 
 def main(args) -> int:  # noqa: C901 - one linear script of a run
     import equinox as eqx
-    import jax
     import numpy as np
 
-    import jaxdpi
     from jaxdpi import cfd
     from jaxdpi.cfd import _diagnostics, _run, figures
     from jaxdpi.cli import config
@@ -380,6 +378,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     from jaxdpi.geometry import ScreenHalerGeometry
     from jaxdpi.io import hdf5_fields, inhaler_results, xdmf_fields, xdmf_particles
     from jaxdpi.io.checkpoint import CheckpointError, SettingsDiffer
+    from jaxdpi.io.describe import provenance
     from jaxdpi.runner import Checkpoint, Progress, drive
     from jaxdpi.runner.dem import list_sizes, with_list_sizes
     from jaxdpi.scenarios import inhaler as inh
@@ -483,6 +482,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
             f"[inhaler] resuming: output {start_chunk}/{n_chunks}, t = {1e3 * float(state.coupled.dem.time):.2f} ms"
         )
     ck.extra = lambda: {"snapshots": snapshots}
+    run_toml = config.to_toml(cfg, schema(), comments=False)  # in inhaler.h5 and snapshots
 
     compiled = eqx.filter_jit(lambda s: inh.advance(setup, rec, s, steps_per_chunk))
 
@@ -539,6 +539,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
                 spacing=setup.gas.config.spacing,
                 origin=setup.gas.config.origin,
                 shape=setup.gas.config.shape,
+                config_toml=run_toml,
             )
             snapshots.append((t, name))
             xdmf_fields.write_xdmf(
@@ -563,10 +564,8 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
         inhaler_results.write_results(
             os.path.join(args.out, "inhaler.h5"),
             attrs={
-                "config_toml": config.to_toml(cfg, schema(), comments=False),
-                "jaxdpi_version": getattr(jaxdpi, "__version__", "unknown"),
-                "jax_version": jax.__version__,
-                "device": str(jax.devices()[0]),
+                "config_toml": run_toml,
+                **provenance(),
                 "time": float(s.coupled.dem.time),
                 "finished": bool(finished),
             },

@@ -1,6 +1,7 @@
 """``jaxdpi gas``: progress, HDF5 snapshots + XDMF, figure, atomic writes."""
 
 import json
+import tomllib
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -52,6 +53,8 @@ def test_gas_command_writes_snapshots_xdmf_and_figure(tmp_path, capsys):
         assert snap[name].shape == shape
     assert np.all(np.isfinite(snap["velocity"])) and np.abs(snap["velocity"]).max() > 1.0
     assert snap["nu_t"].max() > 0
+    run = tomllib.loads(snap["attrs"]["config_toml"])["gas"]  # the run's settings, resolved
+    assert run["spacing"] == 0.875e-3 and run["model"] == "smagorinsky" and run["dt"] > 0
     grids = ET.parse(out / "gas.xdmf").getroot().findall(".//Grid[@GridType='Uniform']")
     assert len(grids) == 2
     items = [d.text for d in grids[1].iter("DataItem") if d.get("Format") == "HDF"]
