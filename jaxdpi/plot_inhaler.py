@@ -11,18 +11,13 @@ Files are written to a temporary name and renamed.
 
 from __future__ import annotations
 
-import os
-import tempfile
-
 import numpy as np
+
+from jaxdpi.io.atomic import atomic_write_file
 
 
 def _save(fig, path):
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=os.path.dirname(os.path.abspath(path)))
-    os.close(fd)
-    fig.savefig(tmp, dpi=120)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    atomic_write_file(path, lambda tmp: fig.savefig(tmp, dpi=120))
 
 
 def _plt():

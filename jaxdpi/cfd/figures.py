@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
-
 import numpy as np
+
+from jaxdpi.io.atomic import atomic_write_file
 
 
 def midplane_speed(params, state, path, title=None, points=None):
@@ -40,9 +39,7 @@ def midplane_speed(params, state, path, title=None, points=None):
     ax.set_ylabel("z [mm]")
     ax.set_title(title or f"mid-plane velocity magnitude, t = {1e3 * float(state.t):.2f} ms")
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=os.path.dirname(os.path.abspath(path)))
-    os.close(fd)
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    try:
+        atomic_write_file(path, lambda tmp: fig.savefig(tmp, dpi=120))
+    finally:
+        plt.close(fig)

@@ -177,6 +177,7 @@ def main(args) -> int:
     from jaxdpi.cfd import _diagnostics, _run, figures, init_state, screen_haler
     from jaxdpi.cli import config
     from jaxdpi.io import hdf5_fields, xdmf_fields
+    from jaxdpi.io.atomic import atomic_write_text
     from jaxdpi.runner import Progress, drive
 
     settings = resolve_settings(args)  # ConfigError names the key; nothing written yet
@@ -303,10 +304,7 @@ def main(args) -> int:
         "seconds_per_step_excludes_compile": excludes_compile,
         **diag,
     }
-    tmp = os.path.join(args.out, ".summary.json.tmp")
-    with open(tmp, "w") as f:
-        json.dump(summary, f, indent=2)
-    os.replace(tmp, os.path.join(args.out, "summary.json"))
+    atomic_write_text(os.path.join(args.out, "summary.json"), json.dumps(summary, indent=2))
     timing = "compile excluded" if excludes_compile else "one chunk, compile included"
     say(
         f"[gas] done: dp inlet-outlet = {diag.get('dp', float('nan')):.1f} Pa, "

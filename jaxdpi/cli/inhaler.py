@@ -330,19 +330,19 @@ def _build_pile(cfg, dose, walls, dem_params, say):
 def _save_pile(path, pile):
     import numpy as np
 
+    from jaxdpi.io.atomic import atomic_write_file
+
     p = pile.particles
-    tmp = path + ".tmp.npz"
-    np.savez(
-        tmp,
-        x=np.asarray(p.x),
-        radius=np.asarray(p.radius),
-        mass=np.asarray(p.mass),
-        weight=np.asarray(p.weight),
-        species=np.asarray(p.species),
-        primaries=np.asarray(pile.primaries),
-        agglomerate=np.asarray(pile.agglomerate),
-    )
-    os.replace(tmp, path)
+    arrays = {
+        "x": np.asarray(p.x),
+        "radius": np.asarray(p.radius),
+        "mass": np.asarray(p.mass),
+        "weight": np.asarray(p.weight),
+        "species": np.asarray(p.species),
+        "primaries": np.asarray(pile.primaries),
+        "agglomerate": np.asarray(pile.agglomerate),
+    }
+    atomic_write_file(path, lambda tmp: np.savez(tmp, **arrays))
 
 
 def _load_pile(path):
@@ -377,6 +377,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     from jaxdpi.dem import DEMConfig, Simulation, advise
     from jaxdpi.geometry import ScreenHalerGeometry
     from jaxdpi.io import hdf5_fields, inhaler_results, xdmf_fields, xdmf_particles
+    from jaxdpi.io.atomic import atomic_write_text
     from jaxdpi.io.checkpoint import CheckpointError, SettingsDiffer
     from jaxdpi.io.describe import provenance
     from jaxdpi.runner import Checkpoint, Progress, drive
@@ -642,10 +643,10 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
         "wall_s_per_simulated_ms": per_chunk / sim_ms_per_chunk,
         "wall_s_per_simulated_ms_excludes_compile": warm,
     }
-    tmp = os.path.join(args.out, ".summary.json.tmp")
-    with open(tmp, "w") as f:
-        json.dump(_json_safe(summary), f, indent=2, allow_nan=False)
-    os.replace(tmp, os.path.join(args.out, "summary.json"))
+    atomic_write_text(
+        os.path.join(args.out, "summary.json"),
+        json.dumps(_json_safe(summary), indent=2, allow_nan=False),
+    )
     from jaxdpi.plot_inhaler import exit_figure
 
     results = inhaler_results.read_results(os.path.join(args.out, "inhaler.h5"))

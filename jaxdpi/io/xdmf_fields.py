@@ -7,8 +7,7 @@ atomically (temporary file + rename) and rewritten after every snapshot.
 
 from __future__ import annotations
 
-import os
-import tempfile
+from jaxdpi.io.atomic import atomic_write_text
 
 
 def _grid_xml(time, h5_name, shape, spacing, origin, fields):
@@ -54,9 +53,4 @@ def write_xdmf(path, snapshots, *, shape, spacing, origin, fields: dict) -> None
     for time, h5_name in snapshots:
         body += _grid_xml(time, h5_name, shape, spacing, origin, fields)
     body += ["    </Grid>", "  </Domain>", "</Xdmf>", ""]
-    path = os.fspath(path)
-    fd, tmp = tempfile.mkstemp(suffix=".xdmf.tmp", dir=os.path.dirname(os.path.abspath(path)))
-    with os.fdopen(fd, "w") as f:
-        f.write("\n".join(body))
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    atomic_write_text(path, "\n".join(body))

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from jaxdpi.io.atomic import atomic_write_text
+
 
 def _item(h5_name, dataset, dims, number_type="Float", precision=8):
     return (
@@ -56,7 +58,5 @@ def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, 
         + "".join(grids)
         + "</Grid></Domain></Xdmf>\n"
     )
-    tmp = xdmf_path.with_name("." + xdmf_path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(xdmf_path)
+    atomic_write_text(xdmf_path, text)
     return xdmf_path
