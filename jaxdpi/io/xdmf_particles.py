@@ -2,8 +2,10 @@
 
 Frames are an (F, N, 3) position dataset plus per-particle (N,) radius and species in
 one HDF5 group. The sidecar describes each frame as a Polyvertex grid in a temporal
-collection (frame index as "time"); in ParaView apply the Glyph filter (sphere, scale
-by ``radius``) to see the particles.
+collection whose Time is the frame's simulated time in seconds where the caller gives it
+(``jaxdpi microscale``: each run's end time; ``jaxdpi inhaler``: the output times), else
+the frame index; in ParaView apply the Glyph filter (sphere, scale by ``radius``) to see
+the particles.
 """
 
 from __future__ import annotations
@@ -28,11 +30,14 @@ def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, 
         h5_path: the HDF5 file holding ``group/x`` (F, N, 3), ``group/radius`` (N,) m and
             ``group/species`` (N,).
         group: HDF5 group path, e.g. '/points/wall_90_N1_representative/frames'.
-        n_frames, n_particles: F and N. times: optional (F,) values for the time axis.
+        n_frames, n_particles: F and N.
+        times: (F,) simulated time of each frame [s]; None: the frame indices.
     """
     xdmf_path = Path(xdmf_path)
     h5_name = Path(h5_path).name
-    times = list(range(n_frames)) if times is None else list(times)
+    times = list(range(n_frames)) if times is None else [float(t) for t in times]
+    if len(times) != n_frames:
+        raise ValueError(f"times: {len(times)} values for {n_frames} frames")
     grids = []
     for k in range(n_frames):
         hyper = (
