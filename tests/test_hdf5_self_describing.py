@@ -123,6 +123,8 @@ def test_microscale_xdmf_time_is_each_frames_physical_time(sweep_out):
     root = ET.parse(sweep_out / "wall_90_N13_representative.xdmf").getroot()
     times = [float(t.get("Value")) for t in root.iter("Time")]
     np.testing.assert_allclose(times, T_END, rtol=0, atol=0)
+    names = [g.get("Name") for g in root.iter("Grid") if g.get("GridType") == "Uniform"]
+    assert names == [f"seed{s}_v{v:g}" for s in range(S) for v in (0.25, 0.5, 1.0)]
 
 
 def test_unknown_point_dataset_is_refused(tmp_path):

@@ -22,7 +22,9 @@ def _item(h5_name, dataset, dims, number_type="Float", precision=8):
     )
 
 
-def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, times=None) -> Path:
+def write_xdmf(
+    xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, times=None, names=None
+) -> Path:
     """Write an XDMF 3 sidecar for frames in ``h5_path`` under ``group``.
 
     Args:
@@ -32,12 +34,16 @@ def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, 
         group: HDF5 group path, e.g. '/points/wall_90_N1_representative/frames'.
         n_frames, n_particles: F and N.
         times: (F,) simulated time of each frame [s]; None: the frame indices.
+        names: (F,) grid names (ParaView's block names); None: frame0, frame1, ...
     """
     xdmf_path = Path(xdmf_path)
     h5_name = Path(h5_path).name
     times = list(range(n_frames)) if times is None else [float(t) for t in times]
     if len(times) != n_frames:
         raise ValueError(f"times: {len(times)} values for {n_frames} frames")
+    names = [f"frame{k}" for k in range(n_frames)] if names is None else list(names)
+    if len(names) != n_frames:
+        raise ValueError(f"names: {len(names)} values for {n_frames} frames")
     grids = []
     for k in range(n_frames):
         hyper = (
@@ -47,7 +53,7 @@ def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, 
             + "</DataItem>"
         )
         grids.append(
-            f'<Grid Name="frame{k}" GridType="Uniform"><Time Value="{times[k]}"/>'
+            f'<Grid Name="{names[k]}" GridType="Uniform"><Time Value="{times[k]}"/>'
             f'<Topology TopologyType="Polyvertex" NumberOfElements="{n_particles}"/>'
             f'<Geometry GeometryType="XYZ">{hyper}</Geometry>'
             f'<Attribute Name="radius" AttributeType="Scalar" Center="Node">'

@@ -233,6 +233,9 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
             }
         results.write_point(name, data, attrs, frames)
         if frames is not None:
+            # The frames are the end states of independent runs, not a time series: their
+            # times often coincide (runs that settle at the same check), so each grid is
+            # also named after its run.
             write_xdmf(
                 out_dir / f"{name}.xdmf",
                 results.path,
@@ -240,6 +243,7 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
                 r.final_x.shape[0],
                 r.final_x.shape[1],
                 times=frames["time"],
+                names=[f"seed{s}_v{v:g}" for s in plan.seeds for v in plan.speeds],
             )
         summary[name] = dict(_summarise(data), wall_time_s=wall, skipped=False)
         log(f"[{k + 1}/{len(points)}] {name}: done in {wall:.1f} s")
