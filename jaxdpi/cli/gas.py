@@ -198,6 +198,7 @@ def main(args) -> int:
     from jaxdpi.cfd import _diagnostics, _run, figures, init_state, screen_haler
     from jaxdpi.cli import config
     from jaxdpi.io import hdf5_fields, xdmf_fields
+    from jaxdpi.io.atomic import atomic_write_text
     from jaxdpi.runner import Progress, drive
 
     settings = resolve_settings(args)  # ConfigError names the key; nothing written yet
@@ -252,6 +253,10 @@ def main(args) -> int:
         snapshots, start_chunk, stats = [], 0, None
     ck.extra = lambda: {"snapshots": snapshots}
     names = {"velocity": 3, "pressure": 1, "nu_t": 1, "eps": 1}
+    # every snapshot carries the run's settings, dt as resolved (None means "automatic")
+    run_toml = config.to_toml(
+        {"gas": {**settings, "dt": float(params.dt)}}, schema(), comments=False
+    )
     n_total = n_chunks * per_chunk
     bar = Progress(
         n_total, "[gas]", enabled=not quiet, initial=start_chunk * per_chunk, unit="steps"
@@ -279,6 +284,7 @@ def main(args) -> int:
             spacing=cfg.spacing,
             origin=cfg.origin,
             shape=cfg.shape,
+            config_toml=run_toml,
         )
         snapshots.append((float(s.t), name))
         xdmf_fields.write_xdmf(
@@ -324,10 +330,7 @@ def main(args) -> int:
         "seconds_per_step_excludes_compile": excludes_compile,
         **diag,
     }
-    tmp = os.path.join(args.out, ".summary.json.tmp")
-    with open(tmp, "w") as f:
-        json.dump(summary, f, indent=2)
-    os.replace(tmp, os.path.join(args.out, "summary.json"))
+    atomic_write_text(os.path.join(args.out, "summary.json"), json.dumps(summary, indent=2))
     timing = "compile excluded" if excludes_compile else "one chunk, compile included"
     say(
         f"[gas] done: dp inlet-outlet = {diag.get('dp', float('nan')):.1f} Pa, "

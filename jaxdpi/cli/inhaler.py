@@ -342,19 +342,19 @@ def _build_pile(cfg, dose, walls, dem_params, say):
 def _save_pile(path, pile):
     import numpy as np
 
+    from jaxdpi.io.atomic import atomic_write_file
+
     p = pile.particles
-    tmp = path + ".tmp.npz"
-    np.savez(
-        tmp,
-        x=np.asarray(p.x),
-        radius=np.asarray(p.radius),
-        mass=np.asarray(p.mass),
-        weight=np.asarray(p.weight),
-        species=np.asarray(p.species),
-        primaries=np.asarray(pile.primaries),
-        agglomerate=np.asarray(pile.agglomerate),
-    )
-    os.replace(tmp, path)
+    arrays = {
+        "x": np.asarray(p.x),
+        "radius": np.asarray(p.radius),
+        "mass": np.asarray(p.mass),
+        "weight": np.asarray(p.weight),
+        "species": np.asarray(p.species),
+        "primaries": np.asarray(pile.primaries),
+        "agglomerate": np.asarray(pile.agglomerate),
+    }
+    atomic_write_file(path, lambda tmp: np.savez(tmp, **arrays))
 
 
 def _load_pile(path):
@@ -381,17 +381,17 @@ def _load_pile(path):
 
 def main(args) -> int:  # noqa: C901 - one linear script of a run
     import equinox as eqx
-    import jax
     import numpy as np
 
-    import jaxdpi
     from jaxdpi import cfd
     from jaxdpi.cfd import _diagnostics, _run, figures
     from jaxdpi.cli import config
     from jaxdpi.dem import DEMConfig, Simulation, advise
     from jaxdpi.geometry import ScreenHalerGeometry
     from jaxdpi.io import hdf5_fields, inhaler_results, xdmf_fields, xdmf_particles
+    from jaxdpi.io.atomic import atomic_write_text
     from jaxdpi.io.checkpoint import CheckpointError, SettingsDiffer
+    from jaxdpi.io.describe import provenance
     from jaxdpi.runner import Checkpoint, Progress, drive
     from jaxdpi.runner.dem import list_sizes, with_list_sizes
     from jaxdpi.scenarios import inhaler as inh
@@ -495,6 +495,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
             f"[inhaler] resuming: output {start_chunk}/{n_chunks}, t = {1e3 * float(state.coupled.dem.time):.2f} ms"
         )
     ck.extra = lambda: {"snapshots": snapshots}
+    run_toml = config.to_toml(cfg, schema(), comments=False)  # in inhaler.h5 and snapshots
 
     compiled = eqx.filter_jit(lambda s: inh.advance(setup, rec, s, steps_per_chunk))
 
@@ -551,6 +552,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
                 spacing=setup.gas.config.spacing,
                 origin=setup.gas.config.origin,
                 shape=setup.gas.config.shape,
+                config_toml=run_toml,
             )
             snapshots.append((t, name))
             xdmf_fields.write_xdmf(
@@ -575,10 +577,8 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
         inhaler_results.write_results(
             os.path.join(args.out, "inhaler.h5"),
             attrs={
-                "config_toml": config.to_toml(cfg, schema(), comments=False),
-                "jaxdpi_version": getattr(jaxdpi, "__version__", "unknown"),
-                "jax_version": jax.__version__,
-                "device": str(jax.devices()[0]),
+                "config_toml": run_toml,
+                **provenance(),
                 "time": float(s.coupled.dem.time),
                 "finished": bool(finished),
             },
@@ -655,10 +655,10 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
         "wall_s_per_simulated_ms": per_chunk / sim_ms_per_chunk,
         "wall_s_per_simulated_ms_excludes_compile": warm,
     }
-    tmp = os.path.join(args.out, ".summary.json.tmp")
-    with open(tmp, "w") as f:
-        json.dump(_json_safe(summary), f, indent=2, allow_nan=False)
-    os.replace(tmp, os.path.join(args.out, "summary.json"))
+    atomic_write_text(
+        os.path.join(args.out, "summary.json"),
+        json.dumps(_json_safe(summary), indent=2, allow_nan=False),
+    )
     from jaxdpi.plot_inhaler import exit_figure
 
     results = inhaler_results.read_results(os.path.join(args.out, "inhaler.h5"))

@@ -2,13 +2,17 @@
 
 Frames are an (F, N, 3) position dataset plus per-particle (N,) radius and species in
 one HDF5 group. The sidecar describes each frame as a Polyvertex grid in a temporal
-collection (frame index as "time"); in ParaView apply the Glyph filter (sphere, scale
-by ``radius``) to see the particles.
+collection whose Time is the frame's simulated time in seconds where the caller gives it
+(``jaxdpi microscale``: each run's end time; ``jaxdpi inhaler``: the output times), else
+the frame index; in ParaView apply the Glyph filter (sphere, scale by ``radius``) to see
+the particles.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+
+from jaxdpi.io.atomic import atomic_write_text
 
 
 def _item(h5_name, dataset, dims, number_type="Float", precision=8):
@@ -18,7 +22,9 @@ def _item(h5_name, dataset, dims, number_type="Float", precision=8):
     )
 
 
-def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, times=None) -> Path:
+def write_xdmf(
+    xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, times=None, names=None
+) -> Path:
     """Write an XDMF 3 sidecar for frames in ``h5_path`` under ``group``.
 
     Args:
@@ -26,11 +32,18 @@ def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, 
         h5_path: the HDF5 file holding ``group/x`` (F, N, 3), ``group/radius`` (N,) m and
             ``group/species`` (N,).
         group: HDF5 group path, e.g. '/points/wall_90_N1_representative/frames'.
-        n_frames, n_particles: F and N. times: optional (F,) values for the time axis.
+        n_frames, n_particles: F and N.
+        times: (F,) simulated time of each frame [s]; None: the frame indices.
+        names: (F,) grid names (ParaView's block names); None: frame0, frame1, ...
     """
     xdmf_path = Path(xdmf_path)
     h5_name = Path(h5_path).name
-    times = list(range(n_frames)) if times is None else list(times)
+    times = list(range(n_frames)) if times is None else [float(t) for t in times]
+    if len(times) != n_frames:
+        raise ValueError(f"times: {len(times)} values for {n_frames} frames")
+    names = [f"frame{k}" for k in range(n_frames)] if names is None else list(names)
+    if len(names) != n_frames:
+        raise ValueError(f"names: {len(names)} values for {n_frames} frames")
     grids = []
     for k in range(n_frames):
         hyper = (
@@ -40,7 +53,7 @@ def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, 
             + "</DataItem>"
         )
         grids.append(
-            f'<Grid Name="frame{k}" GridType="Uniform"><Time Value="{times[k]}"/>'
+            f'<Grid Name="{names[k]}" GridType="Uniform"><Time Value="{times[k]}"/>'
             f'<Topology TopologyType="Polyvertex" NumberOfElements="{n_particles}"/>'
             f'<Geometry GeometryType="XYZ">{hyper}</Geometry>'
             f'<Attribute Name="radius" AttributeType="Scalar" Center="Node">'
@@ -56,7 +69,5 @@ def write_xdmf(xdmf_path, h5_path, group: str, n_frames: int, n_particles: int, 
         + "".join(grids)
         + "</Grid></Domain></Xdmf>\n"
     )
-    tmp = xdmf_path.with_name("." + xdmf_path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(xdmf_path)
+    atomic_write_text(xdmf_path, text)
     return xdmf_path

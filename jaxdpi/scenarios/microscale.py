@@ -227,17 +227,23 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
             one = agglomerate_particles(spec, formed_a.api_positions[0])
             frames = {
                 "x": r.final_x,
+                "time": np.asarray(r.t_end),  # each frame is one run's end state
                 "radius": np.tile(np.asarray(one.radius), n_body),
                 "species": np.tile(np.asarray(one.species), n_body),
             }
         results.write_point(name, data, attrs, frames)
         if frames is not None:
+            # The frames are the end states of independent runs, not a time series: their
+            # times often coincide (runs that settle at the same check), so each grid is
+            # also named after its run.
             write_xdmf(
                 out_dir / f"{name}.xdmf",
                 results.path,
                 f"/points/{name}/frames",
                 r.final_x.shape[0],
                 r.final_x.shape[1],
+                times=frames["time"],
+                names=[f"seed{s}_v{v:g}" for s in plan.seeds for v in plan.speeds],
             )
         summary[name] = dict(_summarise(data), wall_time_s=wall, skipped=False)
         log(f"[{k + 1}/{len(points)}] {name}: done in {wall:.1f} s")
