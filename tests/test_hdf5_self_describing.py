@@ -119,10 +119,13 @@ def test_microscale_results_describe_every_dataset(sweep_out):
     assert r["df"].shape == (S, V) and "frames" not in r
 
 
-def test_microscale_xdmf_time_is_each_frames_physical_time(sweep_out):
+def test_microscale_xdmf_steps_through_runs_named_after_them(sweep_out):
+    """Microscale frames are end states of separate runs whose end times may coincide
+    (ParaView would merge equal Times into one step), so Time is the frame index, the
+    grids carry the run's name and frames/time holds the physical end times."""
     root = ET.parse(sweep_out / "wall_90_N13_representative.xdmf").getroot()
     times = [float(t.get("Value")) for t in root.iter("Time")]
-    np.testing.assert_allclose(times, T_END, rtol=0, atol=0)
+    assert times == list(range(S * 3))
     names = [g.get("Name") for g in root.iter("Grid") if g.get("GridType") == "Uniform"]
     assert names == [f"seed{s}_v{v:g}" for s in range(S) for v in (0.25, 0.5, 1.0)]
 

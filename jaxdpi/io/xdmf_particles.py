@@ -3,8 +3,8 @@
 Frames are an (F, N, 3) position dataset plus per-particle (N,) radius and species in
 one HDF5 group. The sidecar describes each frame as a Polyvertex grid in a temporal
 collection whose Time is the frame's simulated time in seconds where the caller gives it
-(``jaxdpi microscale``: each run's end time; ``jaxdpi inhaler``: the output times), else
-the frame index; in ParaView apply the Glyph filter (sphere, scale by ``radius``) to see
+(``jaxdpi inhaler``: the output times), else the frame index (``jaxdpi microscale``,
+whose frames are the end states of separate runs, named after them); in ParaView apply the Glyph filter (sphere, scale by ``radius``) to see
 the particles.
 """
 

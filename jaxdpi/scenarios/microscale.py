@@ -234,15 +234,16 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
         results.write_point(name, data, attrs, frames)
         if frames is not None:
             # The frames are the end states of independent runs, not a time series: their
-            # times often coincide (runs that settle at the same check), so each grid is
-            # also named after its run.
+            # simulated end times often coincide (runs that settle at the same check), and
+            # ParaView's XDMF reader merges frames of equal Time into one step. So the
+            # sidecar's Time stays the frame index (one step per run) and each grid is
+            # named after its run; the physical end times are in frames/time (s).
             write_xdmf(
                 out_dir / f"{name}.xdmf",
                 results.path,
                 f"/points/{name}/frames",
                 r.final_x.shape[0],
                 r.final_x.shape[1],
-                times=frames["time"],
                 names=[f"seed{s}_v{v:g}" for s in plan.seeds for v in plan.speeds],
             )
         summary[name] = dict(_summarise(data), wall_time_s=wall, skipped=False)
