@@ -9,6 +9,8 @@ excluded (each jitted function is run once before timing), for
                  screen-haler grid;
 * ``les_dyn1``   the same with the dynamic coefficient recomputed every step;
 * ``smag``       the same with jax-cfd's Smagorinsky form;
+* ``les_vanleer`` the same step with van Leer advection and forward Euler (the
+                 screen-haler's default before issue 13 chose central + AB2);
 * ``bare``       jax-cfd 0.2.1's own incompressible step
                  (``equations.semi_implicit_navier_stokes``: van Leer
                  advection, explicit diffusion, fast-diagonalisation
@@ -116,6 +118,7 @@ def main(argv=None):
         for name, change in (
             ("les_dyn1", {"dynamic_every": 1}),
             ("smag", {"model": "smagorinsky"}),
+            ("les_vanleer", {"advection": "van_leer", "time_scheme": "euler"}),
         ):
             runs.append(
                 (name, dataclasses.replace(params, config=dataclasses.replace(cfg, **change)))
@@ -135,9 +138,11 @@ def main(argv=None):
     print(f"RESULT les_cell_updates_per_s={cells / results['les']:.6g}")
     print(f"RESULT bare_s_per_step={results['bare']:.6g}")
     print(f"RESULT bare_cell_updates_per_s={cells / results['bare']:.6g}")
-    for name in ("les_dyn1", "smag"):
+    for name in ("les_dyn1", "smag", "les_vanleer"):
         if name in results:
             print(f"RESULT {name}_over_bare_ratio={results[name] / results['bare']:.4g}")
+    if "les_vanleer" in results:
+        print(f"RESULT les_over_les_vanleer_ratio={results['les'] / results['les_vanleer']:.4g}")
     print(f"RESULT les_over_bare_ratio_median={medians['les'] / medians['bare']:.4g}")
     print(f"RESULT les_over_bare_ratio={results['les'] / results['bare']:.4g}")
 

@@ -47,7 +47,9 @@ def inlet_outlet(params: GasParams, state: GasState) -> dict:
                 out["p_out"] = float(np.take(np.asarray(state.p), idx, axis=d)[gas_c].mean())
     if "p_in" in out and "p_out" in out:
         out["dp"] = out["p_in"] - out["p_out"]
-    out["max_speed"] = float(max(np.abs(np.asarray(c)).max() for c in state.u))
+    components = [float(np.abs(np.asarray(c)).max()) for c in state.u]
+    out["max_speed"] = max(components)
+    out["max_component_speeds"] = components  # (max|u_x|, max|u_y|, max|u_z|) [m/s]
     return out
 
 

@@ -268,13 +268,20 @@ def main(args) -> int:
 
     def on_chunk(k, s):
         diag = last["diag"]
+        last["dt_over_stable"] = max(last.get("dt_over_stable", 0.0), diag["dt_over_stable"])
         if not quiet:
             bar.write(
                 f"[gas] chunk {k + 1}/{n_chunks}: t = {1e3 * float(s.t):.3f} ms, "
                 f"{(k + 1) * per_chunk}/{n_total} steps, max|u| = {diag['max_speed']:.2f} m/s, "
-                f"Courant {_run.courant(params, diag):.2f}, dp = {diag.get('dp', float('nan')):.1f} Pa, "
+                f"Courant {_run.courant(params, diag):.2f}, "
+                f"dt/stable {diag['dt_over_stable']:.2f}, "
+                f"dp = {diag.get('dp', float('nan')):.1f} Pa, "
                 f"{run_stats.last_s / per_chunk:.3g} s/step"
             )
+        warning = _run.stability_warning(params, diag)
+        if warning and not last.get("warned"):
+            print(f"[gas] {warning}", file=sys.stderr)  # once per run, even with --quiet
+            last["warned"] = True
         name = f"gas_{len(snapshots):04d}.h5"
         fields = _diagnostics.cell_fields(params, s)
         hdf5_fields.write_snapshot(
@@ -328,6 +335,8 @@ def main(args) -> int:
         "time_scheme": cfg.time_scheme,
         "seconds_per_step": s_per_step,
         "seconds_per_step_excludes_compile": excludes_compile,
+        # the largest dt / stable step at the measured peak over the run's chunks
+        "max_dt_over_stable": last.get("dt_over_stable"),
         **diag,
     }
     atomic_write_text(os.path.join(args.out, "summary.json"), json.dumps(summary, indent=2))

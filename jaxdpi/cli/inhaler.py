@@ -536,8 +536,13 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
             "api_on_walls": bal["on_walls"] / bal["dose"],
             "dp": float(diag.get("dp", float("nan"))),
             "courant": float(_run.courant(setup.gas, diag)),
+            "gas_dt_over_stable": float(diag["dt_over_stable"]),
             "max_gas_speed": float(diag["max_speed"]),
         }
+        warning = _run.stability_warning(setup.gas, diag)
+        if warning and not last.get("warned"):
+            print(f"[inhaler] {warning}", file=sys.stderr)  # once per run
+            last["warned"] = True
         for key, v in row.items():
             series.setdefault(key, []).append(v)
         frames_x.append(np.asarray(s.coupled.dem.particles.x))

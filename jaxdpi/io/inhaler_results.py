@@ -18,7 +18,9 @@ flags, and an ``axes`` attribute naming its dimensions; :mod:`jaxdpi.io.describe
   ``carriers_inside`` (fraction of carrier primaries), ``api_exited``, ``df_exit``,
   ``fpf_exit``, ``df_dose``, ``fpf_dose``, ``df_inside``, ``api_on_walls`` (fractions of
   API primaries; units "1", the fraction named by a ``meaning`` attribute), ``dp`` (Pa,
-  inlet − outlet), ``courant`` (1), ``max_gas_speed`` (m/s).
+  inlet − outlet), ``courant`` (1), ``gas_dt_over_stable`` (1: Δt over the gas
+  scheme's stable step at the measured peak velocity; above 1 past the solver's limit),
+  ``max_gas_speed`` (m/s).
 * ``/frames``: particle frames for ParaView (``inhaler_particles.xdmf``): ``x`` (m,
   (frame, particle, xyz)), ``time`` (s, (frame,)), ``radius``, ``species``.
 * ``/summary``: attributes of :func:`jaxdpi.scenarios.inhaler.exit_summary` at this write.
@@ -53,6 +55,7 @@ SERIES_UNITS = {
     "inlet_speed": "m/s",
     "dp": "Pa",
     "courant": "1",
+    "gas_dt_over_stable": "1",
     "max_gas_speed": "m/s",
 }
 SERIES_MEANING = {"carriers_inside": "fraction of carrier primaries"}

@@ -98,3 +98,23 @@ def test_a_very_short_run_still_gets_a_step_for_one_metre_per_second():
         time_scheme=long.config.time_scheme,
     )
     assert float(long.dt) == pytest.approx(0.9 * expected, rel=1e-12)
+
+
+def test_monitor_measures_the_step_against_the_schemes_own_limit():
+    """The run-time monitor uses the condition the default step was designed with: at the
+    design peak (JET_SPEED_FACTOR x the inlet speed, along one axis) dt is 0.9 x stable;
+    past 1 the CLIs print one warning (issue 10: warn at the solver's own limit, not at a
+    fixed Courant number)."""
+    from jaxdpi.cfd import _run
+
+    for scheme in (("central", "ab2"), ("van_leer", "euler")):
+        params = cfd.screen_haler(0.5e-3, advection=scheme[0], time_scheme=scheme[1])
+        design = _setup.JET_SPEED_FACTOR[scheme[0]] * float(params.inlet_peak)
+        diag = {"max_component_speeds": [design, 0.0, 0.0]}
+        diag["dt_over_stable"] = _run.step_over_stable(params, diag)
+        assert diag["dt_over_stable"] == pytest.approx(0.9, rel=1e-9)
+        assert _run.stability_warning(params, diag) is None
+        diag = {"max_component_speeds": [design, 0.6 * design, 0.3 * design]}
+        diag["dt_over_stable"] = _run.step_over_stable(params, diag)
+        assert diag["dt_over_stable"] > 1.0
+        assert f"{scheme[0]} + {scheme[1]}" in _run.stability_warning(params, diag)
