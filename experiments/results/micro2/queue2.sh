@@ -1,9 +1,0 @@
-#!/bin/bash
-# Second queue (after queue.sh): isolates what --unscaled-rolling does.
-source /tmp/micro2_env.sh
-R=experiments/results/micro2
-PY=/work/venv/bin/python
-while kill -0 $(cat /tmp/micro2_queue.pid) 2>/dev/null; do sleep 10; done
-run() { name=$1; shift; { echo "== $(date -u +%T) $*"; uptime; /usr/bin/time -f "wall %e s, user %U s, sys %S s, maxrss %M kB" "$@"; echo "== $(date -u +%T) done rc=$?"; uptime; } > $R/$name.log 2>&1; }
-run diag_mur0.1_N1 $PY experiments/coarsening_diagnosis.py --seeds 3 --speeds 0.5 1.0 --factors 1 --mu-r-factor 0.1 --json $R/diag_mur0.1_N1.json
-run diag_unscaled_N26 $PY experiments/coarsening_diagnosis.py --seeds 3 --speeds 0.5 1.0 --factors 26 --unscaled-rolling --json $R/diag_unscaled_N26.json
