@@ -29,8 +29,6 @@ import sys
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-
 
 def _parse(argv):
     ap = argparse.ArgumentParser(
@@ -137,9 +135,7 @@ def main(argv=None) -> int:
     import jax
 
     import jaxdpi  # noqa: F401  (x64)
-
-    sys.path.insert(0, str(HERE))
-    from lammps_reference import find_anchor_dir, lammps_available, run_lammps
+    from jaxdpi.io.lammps_reference import find_anchor_dir, lammps_available, run_lammps
 
     anchor_dir = find_anchor_dir(args.anchors)
     print(

@@ -1,14 +1,8 @@
-"""benchmarks/lammps_reference.py: log parsing always; a short real run only where lmp exists."""
-
-import importlib.util
-from pathlib import Path
+"""jaxdpi.io.lammps_reference: log parsing always; a short real run only where lmp exists."""
 
 import pytest
 
-_PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "lammps_reference.py"
-_spec = importlib.util.spec_from_file_location("lammps_reference", _PATH)
-L = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(L)
+from jaxdpi.io import lammps_reference as L
 
 LOG = """\
 LAMMPS (29 Sep 2021 - Update 2)
