@@ -15,6 +15,8 @@ An interface of about one cell would give R_eff − R = c h with a fixed c, so
 the relative errors would shrink ∝ h; the offsets in units of h show whether
 c is fixed or depends on how the circle cuts the grid.
 
+The case is :func:`jaxdpi.cfd.validation.periodic_pipe_errors`.
+
 Usage: python experiments/gas_poiseuille.py [--cells 8 12 16 24] [--out PATH]
 """
 
@@ -23,15 +25,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "cfd"))
-
-from test_cfd_poiseuille import NU, U_C, D, _developed_pipe  # noqa: E402
-
-from jaxdpi import cfd  # noqa: E402
+from jaxdpi import cfd
+from jaxdpi.cfd.validation import NU, D, periodic_pipe_dt, periodic_pipe_errors
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results")
 
@@ -59,8 +57,8 @@ def main(argv=None):
     r = D / 2
     for n in args.cells:
         h = D / n
-        err_uc, err_dp = _developed_pipe(n, args.dt_factor)
-        dt = args.dt_factor * min(0.4 * h / U_C, 0.15 * h * h / NU)
+        err_uc, err_dp = periodic_pipe_errors(n, args.dt_factor)
+        dt = periodic_pipe_dt(n, args.dt_factor)
         r_q = r * (1 + err_dp) ** 0.25
         r_c = r * (1 + err_uc) ** 0.5
         r_a = area_radius(n)

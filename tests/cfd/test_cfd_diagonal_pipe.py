@@ -7,14 +7,9 @@ orientation enter. Tables: experiments/gas_diagonal_pipe.py and
 GAS_VALIDATION_NOTES.md (issue 13).
 """
 
-import os
-import sys
-
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "experiments"))
-
-from gas_diagonal_pipe import run_case  # noqa: E402
+from jaxdpi.cfd.validation import diagonal_pipe_case as run_case
 
 
 def test_diagonal_pipe_8_cells_re_100_central_ab2_flux_within_3_percent():

@@ -1,4 +1,5 @@
-"""Hagen–Poiseuille flow behind a uniform inlet (experiments/gas_poiseuille_inlet.py).
+"""Hagen–Poiseuille flow behind a uniform inlet (:func:`jaxdpi.cfd.validation.inlet_pipe`;
+table: experiments/gas_poiseuille_inlet.py).
 
 Straight penalised round pipe at Re = 100 with the screen-haler's inlet
 (uniform speed on the open part of a wall box face) and outlet (zero-gradient
@@ -8,23 +9,11 @@ flux (White, *Viscous Fluid Flow*, 3rd ed., §3-3.3): u_c = 2U,
 length ≈ 0.06 Re D = 6 D).
 """
 
-import importlib.util
-import pathlib
-
 import numpy as np
 import pytest
 
 from jaxdpi import cfd
-
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-
-
-def _experiment():
-    path = ROOT / "experiments" / "gas_poiseuille_inlet.py"
-    spec = importlib.util.spec_from_file_location("gas_poiseuille_inlet", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from jaxdpi.cfd.validation import inlet_pipe
 
 
 def test_inlet_pipe_coarsest_grid_conserves_flux_and_approaches_poiseuille():
@@ -38,7 +27,7 @@ def test_inlet_pipe_coarsest_grid_conserves_flux_and_approaches_poiseuille():
     bound, now the issue's 5 %. The default resolution (16 cells) is the
     slow test below.
     """
-    res = _experiment().inlet_pipe(8, t_end=10.0, length=10.0, window=(7.0, 9.0), log=None)
+    res = inlet_pipe(8, t_end=10.0, length=10.0, window=(7.0, 9.0), log=None)
     np.testing.assert_allclose(res["q_in"], res["q_imposed"], rtol=1e-12)
     assert abs(res["q_out_gas"] / res["q_in"] - 1) < 0.01
     assert res["last_chunk_change_centreline"] < 1e-6
@@ -60,9 +49,8 @@ def test_inlet_pipe_within_5_percent_at_16_cells_and_better_than_8():
     parabolic fit) and −dp/dx within 5 % of Hagen–Poiseuille at 16 cells, and
     each error smaller than at 8 cells.
     """
-    exp = _experiment()
-    coarse = exp.inlet_pipe(8, log=None)
-    fine = exp.inlet_pipe(16, log=None)
+    coarse = inlet_pipe(8, log=None)
+    fine = inlet_pipe(16, log=None)
     for key in ("centreline_error", "centreline_fit_error", "dpdx_error"):
         assert abs(fine[key]) < 0.05, (key, fine[key])
         assert abs(fine[key]) < abs(coarse[key]), (key, fine[key], coarse[key])

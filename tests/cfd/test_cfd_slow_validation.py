@@ -6,7 +6,8 @@
   Pope, *Turbulent Flows*, §13.4), and the coarse LES follows the kinetic
   energy of the fine run (restricted to the modes the coarse grid holds)
   better than the same coarse grid without a model.
-* Hagen–Poiseuille refinement (experiments/gas_poiseuille.py): both errors
+* Hagen–Poiseuille refinement (:func:`jaxdpi.cfd.validation.periodic_pipe_errors`;
+  table: experiments/gas_poiseuille.py): both errors
   shrink at every doubling of the grid, 8 → 16 → 32 cells across, at the
   default (Courant-limited) step. The wall offset is a fixed fraction of a
   cell on average but depends on where the circle cuts the grid (±0.04 h,
@@ -39,12 +40,9 @@ def test_decaying_turbulence_dynamic_coefficient_and_energy(tmp_path):
 
 @pytest.mark.slow
 def test_poiseuille_errors_shrink_at_each_grid_doubling():
-    import sys
+    from jaxdpi.cfd.validation import periodic_pipe_errors
 
-    sys.path.insert(0, str(ROOT / "tests" / "cfd"))
-    from test_cfd_poiseuille import _developed_pipe
-
-    errors = [_developed_pipe(n) for n in (8, 16, 32)]
+    errors = [periodic_pipe_errors(n) for n in (8, 16, 32)]
     for coarse, fine in zip(errors, errors[1:]):
         assert abs(fine[0]) < abs(coarse[0]), errors  # centreline
         assert abs(fine[1]) < abs(coarse[1]), errors  # pressure drop
