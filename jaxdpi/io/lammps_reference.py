@@ -8,7 +8,8 @@ LAMMPS log::
     Loop time of T on P procs for S steps with A atoms
     particle-steps / s = A * S / T          (setup excluded, as in the README)
 
-Importing this module has no side effects and needs neither jax nor LAMMPS::
+This module imports neither jax nor LAMMPS (the ``jaxdpi`` package around it enables
+JAX's x64 mode, as every jaxdpi import does)::
 
     from jaxdpi.io.lammps_reference import lammps_available, run_lammps
     if lammps_available():
