@@ -31,7 +31,6 @@ Usage: python experiments/gas_apriori_cs.py [--out PATH]
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import time
@@ -41,7 +40,7 @@ import numpy as np
 
 import jaxdpi  # noqa: F401  (x64)
 from jaxdpi import cfd
-from jaxdpi.cfd import _les, _pressure
+from jaxdpi.cfd import _les, _pressure, turbulence
 from jaxdpi.cfd import _staggered as st
 
 HERE = os.path.dirname(__file__)
@@ -49,14 +48,6 @@ RESULTS = os.path.join(HERE, "results")
 NU, N_FINE, T_END, N_OUT = 0.004, 128, 2.0, 20
 ANALYSE_AT = (10, 15)  # output indices: t = 1.0, 1.5
 COARSE = (32, 16)
-
-
-def _experiment():
-    path = os.path.join(HERE, "gas_decaying_turbulence.py")
-    spec = importlib.util.spec_from_file_location("gas_decaying_turbulence", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def origin_coefficients(u):
@@ -214,7 +205,7 @@ def analyse(exp, u_fine):
             "cs_needed_spectral": float(np.sqrt(max(pi, 0.0) / (delta**2 * s3_spec))),
             "cs_needed_fd": float(np.sqrt(max(pi, 0.0) / (delta**2 * s3_fd))),
             "cs_dynamic_mean_local": float(np.sqrt(max(float(jnp.mean(c2)), 0.0))),
-            "cs_dynamic_global": exp._global_cs(cfg, uc),
+            "cs_dynamic_global": exp.global_lilly_cs(cfg, uc),
             "coarse_ke": exp.kinetic_energy(uc),
         }
     return rows
@@ -234,7 +225,7 @@ def main(argv=None):
         help="folder to write the 128³ face velocities at the analysed times to (npz, ~50 MB each)",
     )
     args = ap.parse_args(argv)
-    exp = _experiment()
+    exp = turbulence
     coeff0 = exp.random_modes(N_FINE)
     # Same set-up as simulate(128, "none", ...) in the experiment, stepped by hand.
     h = exp.L / N_FINE

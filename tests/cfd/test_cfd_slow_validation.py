@@ -1,6 +1,7 @@
 """Slow validation cases (``pytest -m slow``); the experiments record the numbers.
 
-* Decaying isotropic turbulence (experiments/gas_decaying_turbulence.py):
+* Decaying isotropic turbulence (:mod:`jaxdpi.cfd.turbulence`; table:
+  experiments/gas_decaying_turbulence.py):
   the dynamic Germano–Lilly coefficient settles at C_s ≈ 0.1–0.25 (Germano et
   al., Phys. Fluids A 3 (1991) 1760; Lilly, Phys. Fluids A 4 (1992) 633;
   Pope, *Turbulent Flows*, §13.4), and the coarse LES follows the kinetic
@@ -15,24 +16,22 @@
   self-similar (16 → 20) need not be monotone; doubling is.
 """
 
-import importlib.util
-import pathlib
-
 import pytest
-
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.mark.slow
-def test_decaying_turbulence_dynamic_coefficient_and_energy(tmp_path):
-    summary = _load("gas_decaying_turbulence").main(["--out", str(tmp_path / "dt.json")])
+def test_decaying_turbulence_dynamic_coefficient_and_energy():
+    """The experiment's default case: 64³ reference, 16³ LES and no-model runs, ν = 0.01,
+    t = 2, k0 = 3 (central + AB2 throughout)."""
+    from jaxdpi.cfd import turbulence as tu
+
+    coeff = tu.random_modes(64, k0=3.0)
+    runs = {
+        "les": tu.simulate(16, "dynamic", coeff, 0.01, 2.0),
+        "nomodel": tu.simulate(16, "none", coeff, 0.01, 2.0),
+        "fine": tu.simulate(64, "none", coeff, 0.01, 2.0, n_coarse=16, lowpass_sizes=(16,)),
+    }
+    summary = tu.decay_summary(runs)
     assert 0.1 <= summary["cs_mean_second_half"] <= 0.25
     assert 0.1 <= summary["cs_global_second_half"] <= 0.25
     assert summary["les_rms_dev_from_fine_lowpass"] < summary["nomodel_rms_dev_from_fine_lowpass"]
