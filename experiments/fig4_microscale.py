@@ -49,8 +49,6 @@ MICROSCALE_NOTES.md and coarsening_diagnosis.py.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -82,63 +80,6 @@ SMOKE = {
     "formation": {},
     "output": {"frames": True},
 }
-
-
-def machine() -> str:
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
-
-
-def table(results: dict, wall_s: float, command: str, wall_note: str = "") -> str:
-    """Markdown: DF/FPF per point and speed, N = 1 vs other N, 90 vs 45 deg."""
-    pts = {k: v for k, v in results.items() if not k.startswith("_")}
-    lines = [
-        f"Command: `{command}`  ",
-        f"Machine: {machine()}  ",
-        f"Wall time: {wall_s:.0f} s{wall_note}",
-        "",
-    ]
-    lines += [
-        "| point | v_n (m/s) | DF mean | DF std | FPF mean | FPF std | FPF/DF | settled |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for name, d in sorted(pts.items()):
-        df, fpf = np.asarray(d["df"]), np.asarray(d["fpf"])
-        for i, v in enumerate(d["speed"]):
-            ratio = fpf[:, i].mean() / df[:, i].mean() if df[:, i].mean() > 0 else float("nan")
-            lines.append(
-                f"| {name} | {v:.2f} | {df[:, i].mean():.3f} | {df[:, i].std():.3f} | "
-                f"{fpf[:, i].mean():.3f} | {fpf[:, i].std():.3f} | {ratio:.2f} | {np.mean(d['settled'][:, i]):.2f} |"
-            )
-    lines += [
-        "",
-        "Coarsening: (DF_N - DF_1) / sqrt(std_1^2 + std_N^2) per speed (|z| < 1: within the scatter)",
-        "",
-    ]
-    by = {(d["attrs"]["test"], int(d["attrs"]["factor"])): d for d in pts.values()}
-    for (test, factor), d in sorted(by.items()):
-        if factor == 1 or (test, 1) not in by:
-            continue
-        ref = by[(test, 1)]
-        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(
-            d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300
-        )
-        lines.append(
-            f"- {test} N={factor}: "
-            + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z, strict=True))
-        )
-    lines += ["", "Angle: (DF_45 - DF_90) / sqrt(std_90^2 + std_45^2) per speed", ""]
-    for (test, factor), d in sorted(by.items()):
-        if not test.endswith("_45") or (test.replace("_45", "_90"), factor) not in by:
-            continue
-        ref = by[(test.replace("_45", "_90"), factor)]
-        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(
-            d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300
-        )
-        lines.append(
-            f"- {test.split('_')[0]} N={factor}: "
-            + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z, strict=True))
-        )
-    return "\n".join(lines) + "\n"
 
 
 def formation_check(
@@ -240,7 +181,7 @@ def combine(folders, out: Path, argv) -> int:
         for k, d in merged.items()
         if not k.startswith("_")
     )
-    text = table(
+    text = ms.fig4_table(
         merged,
         wall,
         "python experiments/fig4_microscale.py " + " ".join(argv or sys.argv[1:]),
@@ -303,7 +244,7 @@ def main(argv=None) -> int:
     from jaxdpi import plot
 
     plot.fig4(results, out / "fig4_df.png")
-    text = table(
+    text = ms.fig4_table(
         results,
         wall,
         "python experiments/fig4_microscale.py "

@@ -1,12 +1,10 @@
-"""The ``jaxdpi microscale`` command and the Fig. 4 experiment's smoke mode.
+"""The ``jaxdpi microscale`` command and the Fig. 4 experiment's table.
 
 The tiny configuration matches tests/test_impact.py's layout (N = 13, 3 seeds, 2 speeds)
 so that, in one pytest session, the compiled programs are reused.
 """
 
-import importlib.util
 import os
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -91,13 +89,27 @@ def test_unwritable_output_folder(tmp_path, capsys):
     assert "output folder" in capsys.readouterr().err
 
 
-def test_experiment_smoke_mode(tmp_path):
-    path = Path(__file__).resolve().parents[1] / "experiments" / "fig4_microscale.py"
-    spec = importlib.util.spec_from_file_location("fig4_microscale", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    assert mod.main(["--smoke", "--out", str(tmp_path), "--no-progress"]) == 0
-    text = (tmp_path / "table.md").read_text()
-    assert "wall_90_N13_representative" in text and "Machine" in text
-    assert (tmp_path / "wall_90_N13_representative.xdmf").exists()
-    assert (tmp_path / "fig4_df.png").exists()
+def test_fig4_table_reports_the_sweep_and_frames_are_written(tmp_path):
+    """The Fig. 4 experiment's ``table.md`` (:func:`jaxdpi.scenarios.microscale.fig4_table`)
+    of a tiny sweep with frames: each row carries the DF and FPF mean and std over the seeds
+    of that speed as stored in results.h5."""
+    from jaxdpi.io.hdf5_results import read_results
+    from jaxdpi.scenarios.microscale import fig4_table
+
+    cfg = write(tmp_path, TINY + "[output]\nframes = true\n")
+    out = tmp_path / "out"
+    assert main(["microscale", "--config", cfg, "--out", str(out), "--no-progress"]) == 0
+    assert (out / "wall_90_N13_representative.xdmf").exists()
+    assert (out / "fig4_df.png").stat().st_size > 0
+    results = read_results(out / "results.h5")
+    text = fig4_table(results, 12.0, "python experiments/fig4_microscale.py --smoke")
+    assert "Command: `python experiments/fig4_microscale.py --smoke`" in text
+    assert "Machine: " in text and "Wall time: 12 s" in text
+    d = results["wall_90_N13_representative"]
+    df, fpf = np.asarray(d["df"]), np.asarray(d["fpf"])
+    for i, v in enumerate(d["speed"]):
+        row = (
+            f"| wall_90_N13_representative | {v:.2f} | {df[:, i].mean():.3f} | "
+            f"{df[:, i].std():.3f} | {fpf[:, i].mean():.3f} | {fpf[:, i].std():.3f} |"
+        )
+        assert row in text, (row, text)

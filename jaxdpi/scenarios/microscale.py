@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
+import platform
 import time
 
 import numpy as np
@@ -282,3 +284,72 @@ def summary_table(summary: dict) -> str:
                 f"{s['fpf_mean'][i]:8.3f} {s['fpf_std'][i]:7.3f} {s['settled']:7.2f} {s['wall_time_s']:7.1f}"
             )
     return "\n".join(rows)
+
+
+def machine_description() -> str:
+    """One line: processor, core count, operating system and Python version of this host."""
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def fig4_table(results: dict, wall_s: float, command: str, wall_note: str = "") -> str:
+    """Markdown report of a sweep (experiments/fig4_microscale.py's ``table.md``).
+
+    ``results``: :func:`jaxdpi.io.hdf5_results.read_results` of a sweep's file (points
+    with ``df``, ``fpf``, ``settled`` of shape (seeds, speeds), ``speed`` and the attrs
+    ``test`` and ``factor``; keys starting with ``_`` are skipped). ``wall_s`` [s],
+    ``command`` and ``wall_note`` go into the header with :func:`machine_description`.
+
+    Returns the text: DF and FPF mean and std over the seeds per point and speed, the
+    mean FPF/DF and the settled fraction; then per speed the coarsening difference
+    (DF_N − DF_1)/sqrt(std_1² + std_N²) and the angle difference
+    (DF_45 − DF_90)/sqrt(std_90² + std_45²), each where both points exist.
+    """
+    pts = {k: v for k, v in results.items() if not k.startswith("_")}
+    lines = [
+        f"Command: `{command}`  ",
+        f"Machine: {machine_description()}  ",
+        f"Wall time: {wall_s:.0f} s{wall_note}",
+        "",
+    ]
+    lines += [
+        "| point | v_n (m/s) | DF mean | DF std | FPF mean | FPF std | FPF/DF | settled |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, d in sorted(pts.items()):
+        df, fpf = np.asarray(d["df"]), np.asarray(d["fpf"])
+        for i, v in enumerate(d["speed"]):
+            ratio = fpf[:, i].mean() / df[:, i].mean() if df[:, i].mean() > 0 else float("nan")
+            lines.append(
+                f"| {name} | {v:.2f} | {df[:, i].mean():.3f} | {df[:, i].std():.3f} | "
+                f"{fpf[:, i].mean():.3f} | {fpf[:, i].std():.3f} | {ratio:.2f} | {np.mean(d['settled'][:, i]):.2f} |"
+            )
+    lines += [
+        "",
+        "Coarsening: (DF_N - DF_1) / sqrt(std_1^2 + std_N^2) per speed (|z| < 1: within the scatter)",
+        "",
+    ]
+    by = {(d["attrs"]["test"], int(d["attrs"]["factor"])): d for d in pts.values()}
+    for (test, factor), d in sorted(by.items()):
+        if factor == 1 or (test, 1) not in by:
+            continue
+        ref = by[(test, 1)]
+        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(
+            d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300
+        )
+        lines.append(
+            f"- {test} N={factor}: "
+            + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z, strict=True))
+        )
+    lines += ["", "Angle: (DF_45 - DF_90) / sqrt(std_90^2 + std_45^2) per speed", ""]
+    for (test, factor), d in sorted(by.items()):
+        if not test.endswith("_45") or (test.replace("_45", "_90"), factor) not in by:
+            continue
+        ref = by[(test.replace("_45", "_90"), factor)]
+        z = (d["df"].mean(0) - ref["df"].mean(0)) / np.sqrt(
+            d["df"].std(0) ** 2 + ref["df"].std(0) ** 2 + 1e-300
+        )
+        lines.append(
+            f"- {test.split('_')[0]} N={factor}: "
+            + ", ".join(f"v={v:.2f}: {zz:+.2f}" for v, zz in zip(d["speed"], z, strict=True))
+        )
+    return "\n".join(lines) + "\n"
