@@ -136,7 +136,12 @@ def test_dispersion_batched_and_inactive():
     out = jax.vmap(lambda x: metrics.dispersion(x, jnp.asarray(r), jnp.asarray(s), jnp.asarray(w)))(
         batch
     )
+    single = metrics.dispersion(jnp.asarray(xs), jnp.asarray(r), jnp.asarray(s), jnp.asarray(w))
     assert out.df.shape == (2,)
+    np.testing.assert_array_equal(np.asarray(out.df), [float(single.df)] * 2)
+    np.testing.assert_array_equal(np.asarray(out.fpf), [float(single.fpf)] * 2)
+    assert float(single.df) == pytest.approx(reference_dispersion(xs, r, s, w, 5e-6)[0])
+    assert float(single.df) > 0  # the batch compares something that detached
     active = np.ones(len(xs), bool)
     active[1] = False  # a detached one removed from the counts
     out2 = metrics.dispersion(
