@@ -3,7 +3,7 @@
 Usage::
 
     python experiments/fig4_microscale.py --out fig4_out            # paper-sized sweep
-    python experiments/fig4_microscale.py --smoke --out /tmp/smoke   # tiny (tests)
+    python experiments/fig4_microscale.py --smoke --out /tmp/smoke   # tiny (a quick check)
     python experiments/fig4_microscale.py --formation-check --out fc # literal vs shortened
     python experiments/fig4_microscale.py --formation-check --factor 10 --out fc  # for N = 10
 
@@ -197,7 +197,7 @@ def main(argv=None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--out", default="fig4_out")
-    ap.add_argument("--smoke", action="store_true", help="tiny sweep (used by the tests)")
+    ap.add_argument("--smoke", action="store_true", help="tiny sweep (a quick check of the script)")
     ap.add_argument("--formation-check", action="store_true")
     ap.add_argument("--seeds", type=int, help="override the seed count")
     ap.add_argument("--factors", type=int, nargs="+", help="override the coarsening factors")
