@@ -118,7 +118,9 @@ def test_core_packages_import_no_io_runner_or_cli():
 
     root = Path(__file__).resolve().parents[1] / "jaxdpi"
     banned = ("jaxdpi.io", "jaxdpi.runner", "jaxdpi.progress", "jaxdpi.cli")
-    files = [*(root / "dem").glob("*.py"), *(root / "cfd").glob("_*.py"), root / "metrics.py"]
+    cases = [root / "cfd" / "validation.py", root / "cfd" / "turbulence.py"]  # pure cases too
+    files = [*(root / "dem").glob("*.py"), *(root / "cfd").glob("_*.py"), *cases]
+    files.append(root / "metrics.py")
     for path in files:
         for node in ast.walk(ast.parse(path.read_text())):
             names = []
