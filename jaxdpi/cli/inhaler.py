@@ -574,7 +574,8 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
                 f"[inhaler] t = {1e3 * t:.2f} ms: inlet {row['inlet_speed']:.2f} m/s, carriers "
                 f"inside {row['carriers_inside']:.3f}, API exited {row['api_exited']:.3f}, "
                 f"DF/FPF of what left {row['df_exit']:.3f}/{row['fpf_exit']:.3f}, Courant "
-                f"{row['courant']:.2f}, {stats_now.last_s:.1f} s/output"
+                f"{row['courant']:.2f}, gas dt/stable {row['gas_dt_over_stable']:.2f}, "
+                f"{stats_now.last_s:.1f} s/output"
             )
 
     def _write(s, summ, finished):
