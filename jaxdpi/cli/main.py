@@ -86,11 +86,11 @@ def main(argv: list[str] | None = None) -> int:
         if debug:
             raise
         if isinstance(exc, Interrupted):
-            hint = (
-                "; run the same command with --resume to continue"
-                if exc.checkpointed is not None and hasattr(args, "resume")
-                else ""
-            )
+            hint = ""
+            if exc.checkpointed is not None and hasattr(args, "resume"):
+                hint = "; run the same command with --resume to continue"
+            elif exc.checkpointed is not None and getattr(args, "_rerun_resumes", False):
+                hint = "; run the same command to continue"
             text = f"{exc.detail}{hint}"
         else:
             text = "interrupted"

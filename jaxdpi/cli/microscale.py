@@ -168,8 +168,10 @@ def add_parser(subparsers):
             "Form carrier-API agglomerates (1 x 70 um carrier + 130 x 5 um API, representative "
             "coarsening factors N), impact them on a wall or on each other at given normal "
             "speeds, and report the dispersion fraction DF and fine particle fraction FPF "
-            "(mean +- std over seeds). Results go to OUT/results.h5 (resumable), figures to "
-            "OUT/fig4_df.png. The default sweep (wall 90/45 deg, N = 1 and 10, 3 speeds, 3 "
+            "(mean +- std over seeds). Results go to OUT/results.h5, figures to "
+            "OUT/fig4_df.png. Rerunning the same command resumes: finished points are "
+            "skipped, an interrupted one continues from its last checkpoint "
+            "(OUT/checkpoints/). The default sweep (wall 90/45 deg, N = 1 and 10, 3 speeds, 3 "
             "seeds) takes about 5 min on a 2-core CPU; --quick about 1-2 min."
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -197,6 +199,7 @@ def add_parser(subparsers):
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
     p.add_argument("--no-plot", action="store_true", help="do not write the figure")
+    p.set_defaults(_rerun_resumes=True)  # no --resume: the same command resumes (Ctrl-C hint)
     return p
 
 

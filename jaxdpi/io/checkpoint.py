@@ -171,6 +171,24 @@ def save(
     return header
 
 
+def remove(path) -> None:
+    """Remove the checkpoint whose header is ``path``: the header first (so no header
+    ever names missing leaves), then its leaves files. Nothing there is not an error."""
+    path = os.path.abspath(os.fspath(path))
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+    folder = os.path.dirname(path)
+    stem = os.path.splitext(os.path.basename(path))[0]
+    for other in os.listdir(folder) if os.path.isdir(folder) else ():
+        if other.startswith(stem + ".") and _LEAVES_NAME.match(other):
+            try:
+                os.unlink(os.path.join(folder, other))
+            except FileNotFoundError:
+                pass
+
+
 def _refuse_pickle(path: str, head: bytes) -> None:
     if head[:1] == b"\x80" or path.endswith(".pkl"):
         raise CheckpointError(

@@ -43,6 +43,11 @@ class Checkpoint:
     def exists(self) -> bool:
         return os.path.exists(self.path)
 
+    def remove(self) -> None:
+        """Remove the checkpoint (header, then leaves), e.g. once the run's result is
+        stored; a missing checkpoint is no error."""
+        ckpt.remove(self.path)
+
     def header(self) -> dict:
         """The checked header (raises :class:`jaxdpi.io.checkpoint.SettingsDiffer` if the
         saved run had other settings, ``CheckpointError`` for anything unreadable)."""

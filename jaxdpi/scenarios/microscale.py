@@ -3,7 +3,13 @@
 A sweep is (test types) x (coarsening factors) x (seeds) x (normal speeds). Each
 (test type, factor) is one *point* of the results file: its seeds x speeds run as one
 batched DEM call (different factors have different particle counts, so they cannot
-share a batch). Finished points are skipped when a sweep is resumed.
+share a batch). Finished points are skipped when a sweep is resumed; a point's impacts
+run on :func:`jaxdpi.runner.drive` with a checkpoint of the whole batch after every
+stopping-rule check (``OUT/checkpoints/<point>.json`` and its leaves), so a point
+interrupted half-way resumes from its last check, bit for bit, and its checkpoint is
+removed once the point is in ``results.h5``. Formation is not checkpointed: it is
+deterministic per seed and is redone on resume (the checkpoint holds a digest of the
+impact start and refuses a different one).
 
 Configuration (TOML; every key optional, defaults = :data:`DEFAULT`; the schema with
 units and ranges, checked before anything is written, is
@@ -28,9 +34,11 @@ import time
 import numpy as np
 
 from jaxdpi.dem import DEMParams
+from jaxdpi.io.checkpoint import CheckpointError, read_header
 from jaxdpi.io.hdf5_results import ResultsFile, check_writable
 from jaxdpi.io.xdmf_particles import write_xdmf
 from jaxdpi.metrics import check_cutoff
+from jaxdpi.runner import Checkpoint, Interrupted
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates
 from jaxdpi.scenarios.impact import PAIR_SEED_OFFSET, ImpactSpec, check_speeds, run_impacts
 
@@ -160,7 +168,9 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
     summary = {}
     points = plan.points()
     for k, (name, test, spec, imp) in enumerate(points):
+        ck = _point_checkpoint(out_dir, name)
         if name in done:
+            ck.remove()  # left by a run stopped between storing the point and removing it
             log(f"[{k + 1}/{len(points)}] {name}: finished earlier, skipped")
             summary[name] = dict(_summarise_file(results.path, name), skipped=True)
             continue
@@ -179,18 +189,26 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
                     spec, plan.seeds + PAIR_SEED_OFFSET, plan.params, **_formation_kwargs(plan)
                 )
             api_b = formed_cache[kb].api_positions
-        r = run_impacts(
-            spec,
-            imp,
-            formed_a.api_positions,
-            plan.speeds,
-            plan.params,
-            api_b=api_b,
-            progress=progress,
-            keep_positions=plan.frames,
-            label=f"[{k + 1}/{len(points)}] {name}",
-        )
-        wall = time.perf_counter() - t0
+        earlier = _earlier_wall(ck)
+        if earlier is not None:
+            log(f"[{k + 1}/{len(points)}] {name}: resuming from {ck.path}")
+        try:
+            r = run_impacts(
+                spec,
+                imp,
+                formed_a.api_positions,
+                plan.speeds,
+                plan.params,
+                api_b=api_b,
+                progress=progress,
+                keep_positions=plan.frames,
+                label=f"[{k + 1}/{len(points)}] {name}",
+                checkpoint=ck.path,
+            )
+        except Interrupted as exc:
+            exc.detail = f"{name}: {exc.detail}"
+            raise
+        wall = time.perf_counter() - t0 + (earlier or 0.0)
         s, v = plan.seeds.size, plan.speeds.size
         data = {
             "seed": plan.seeds,
@@ -232,6 +250,7 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
                 "species": np.tile(np.asarray(one.species), n_body),
             }
         results.write_point(name, data, attrs, frames)
+        ck.remove()  # the point is stored: its impact checkpoint is no longer needed
         if frames is not None:
             # The frames are the end states of independent runs, not a time series: their
             # simulated end times often coincide (runs that settle at the same check), and
@@ -249,6 +268,24 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
         summary[name] = dict(_summarise(data), wall_time_s=wall, skipped=False)
         log(f"[{k + 1}/{len(points)}] {name}: done in {wall:.1f} s")
     return summary
+
+
+def _point_checkpoint(out_dir, name) -> Checkpoint:
+    """The impact checkpoint of one point, ``OUT/checkpoints/<point>.json`` (its settings
+    are set and checked by :func:`jaxdpi.scenarios.impact.run_impact_members`)."""
+    return Checkpoint(out_dir / "checkpoints" / f"{name}.json", kind="impact", settings={})
+
+
+def _earlier_wall(ck: Checkpoint) -> float | None:
+    """Seconds the point's impacts ran in earlier sessions (up to their last checkpoint),
+    None if there is no checkpoint (a damaged one is left for the impact run to refuse)."""
+    if not ck.exists():
+        return None
+    try:
+        header = read_header(ck.path, kind="impact")
+    except CheckpointError:
+        return None
+    return float(header.get("progress", {}).get("wall_s", 0.0))
 
 
 def _summarise(data):
