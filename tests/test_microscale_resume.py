@@ -146,7 +146,7 @@ def test_ctrl_c_in_a_point_exits_130_and_the_same_command_resumes(
     monkeypatch.setattr(im, "Progress", Progress)
     assert main(argv) == 0
     assert f"{POINT}: resuming from" in capsys.readouterr().err
-    assert not list((out / "checkpoints").iterdir())  # removed once the point is stored
+    assert not (out / "checkpoints").exists()  # removed once the point is stored
     with h5py.File(out / "results.h5") as f:
         g = f[f"points/{POINT}"]
         for name in FIELDS:

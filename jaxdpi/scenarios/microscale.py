@@ -171,6 +171,7 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
         ck = _point_checkpoint(out_dir, name)
         if name in done:
             ck.remove()  # left by a run stopped between storing the point and removing it
+            _remove_if_empty(out_dir / "checkpoints")
             log(f"[{k + 1}/{len(points)}] {name}: finished earlier, skipped")
             summary[name] = dict(_summarise_file(results.path, name), skipped=True)
             continue
@@ -251,6 +252,7 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
             }
         results.write_point(name, data, attrs, frames)
         ck.remove()  # the point is stored: its impact checkpoint is no longer needed
+        _remove_if_empty(out_dir / "checkpoints")
         if frames is not None:
             # The frames are the end states of independent runs, not a time series: their
             # simulated end times often coincide (runs that settle at the same check), and
@@ -274,6 +276,13 @@ def _point_checkpoint(out_dir, name) -> Checkpoint:
     """The impact checkpoint of one point, ``OUT/checkpoints/<point>.json`` (its settings
     are set and checked by :func:`jaxdpi.scenarios.impact.run_impact_members`)."""
     return Checkpoint(out_dir / "checkpoints" / f"{name}.json", kind="impact", settings={})
+
+
+def _remove_if_empty(folder) -> None:
+    try:
+        folder.rmdir()
+    except OSError:  # absent, or other points' checkpoints are still there
+        pass
 
 
 def _earlier_wall(ck: Checkpoint) -> float | None:
