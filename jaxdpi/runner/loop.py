@@ -29,7 +29,9 @@ How a new kind of run plugs in (the coupled inhaler, a sweep, ...):
   on_chunk=..., checkpoint=ckpt.saver(...), label="inhaler")``;
 * in the CLI module, let :class:`Interrupted` propagate: ``jaxdpi.cli.main`` prints it
   and exits 130. :func:`jaxdpi.runner.run_dem` (DEM) and ``jaxdpi.cli.gas`` (gas) are
-  the two worked examples.
+  the two worked examples; :func:`jaxdpi.scenarios.impact.run_impact_members` drives a
+  microscale impact batch with one chunk per stopping-rule check and host-side
+  bookkeeping in its state (``until`` ends it once every member has settled).
 """
 
 from __future__ import annotations
