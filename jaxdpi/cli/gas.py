@@ -45,17 +45,27 @@ def schema():
                 "dynamic", str, "", "sub-grid model", choices=("dynamic", "smagorinsky", "none")
             ),
             "snapshots": Key(4, int, "", "HDF5 snapshots (one per chunk)", ge=1),
-            "advection": Key(
-                "central",
-                str,
-                "",
-                "advection scheme (van_leer: limited, numerically dissipative, longer step)",
-                choices=("central", "van_leer"),
-            ),
-            "time_scheme": Key(
-                "ab2", str, "", "time scheme of the explicit terms", choices=("ab2", "euler")
-            ),
+            **scheme_keys(),
         }
+    }
+
+
+def scheme_keys() -> dict:
+    """The gas scheme's schema keys, shared by ``[gas]`` of ``jaxdpi gas`` and ``jaxdpi
+    inhaler`` (defaults: the LES scheme chosen in issue 13, central + AB2)."""
+    from jaxdpi.cli.config import Key
+
+    return {
+        "advection": Key(
+            "central",
+            str,
+            "",
+            "advection scheme (van_leer: limited, numerically dissipative, longer step)",
+            choices=("central", "van_leer"),
+        ),
+        "time_scheme": Key(
+            "ab2", str, "", "time scheme of the explicit terms", choices=("ab2", "euler")
+        ),
     }
 
 

@@ -32,6 +32,7 @@ CHECKPOINT = "checkpoint.json"
 
 def schema():
     """The inhaler configuration schema (``--config FILE.toml``; flags override it)."""
+    from jaxdpi.cli import gas as gas_cli
     from jaxdpi.cli.config import Key
 
     return {
@@ -78,16 +79,7 @@ def schema():
             "model": Key(
                 "dynamic", str, "", "sub-grid model", choices=("dynamic", "smagorinsky", "none")
             ),
-            "advection": Key(
-                "central",
-                str,
-                "",
-                "advection scheme (van_leer: limited, numerically dissipative, longer step)",
-                choices=("central", "van_leer"),
-            ),
-            "time_scheme": Key(
-                "ab2", str, "", "time scheme of the explicit terms", choices=("ab2", "euler")
-            ),
+            **gas_cli.scheme_keys(),
         },
         "coupling": {
             "drag_law": Key(

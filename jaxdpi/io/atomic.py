@@ -17,38 +17,14 @@ from pathlib import Path
 import h5py
 
 
-def atomic_h5(path, write, copy: bool = True) -> None:
-    """Apply ``write(h5py.File)`` to ``path`` atomically.
-
-    Args:
-        path: the HDF5 file. write: callable taking the open file.
-        copy: start from a copy of the existing file (append); False starts empty.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        if copy and path.exists():
-            shutil.copyfile(path, tmp)
-            mode = "a"
-        else:
-            mode = "w"
-        with h5py.File(tmp, mode) as f:
-            write(f)
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are for sharing
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
 def atomic_write_file(path, write) -> None:
     """Have ``write(tmp_path)`` write the file, then move it over ``path`` atomically (0644).
 
-    For writers that want a file name rather than a stream (``fig.savefig``,
-    ``np.savez``): the temporary name sits next to ``path`` and ends in the same suffix,
-    so writers that choose a format by the suffix (or append one) see the real one.
+    The one implementation behind every writer here. For writers that want a file name
+    rather than a stream (``fig.savefig``, ``np.savez``): the temporary name sits next to
+    ``path`` and ends in the same suffix, so writers that choose a format by the suffix
+    (or append one) see the real one. On any failure (Ctrl-C included) the temporary
+    file is removed and ``path`` is left as it was.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(
@@ -65,19 +41,29 @@ def atomic_write_file(path, write) -> None:
         raise
 
 
+def atomic_h5(path, write, copy: bool = True) -> None:
+    """Apply ``write(h5py.File)`` to ``path`` atomically.
+
+    Args:
+        path: the HDF5 file. write: callable taking the open file.
+        copy: start from a copy of the existing file (append); False starts empty.
+    """
+    path = Path(path)
+
+    def write_h5(tmp):
+        mode = "w"
+        if copy and path.exists():
+            shutil.copyfile(path, tmp)
+            mode = "a"
+        with h5py.File(tmp, mode) as f:
+            write(f)
+
+    atomic_write_file(path, write_h5)
+
+
 def atomic_write_text(path, text: str) -> None:
     """Write ``text`` to ``path`` atomically (temporary file, then ``os.replace``; 0644)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    atomic_write_file(path, lambda tmp: Path(tmp).write_text(text))
 
 
 def refuse_other_run(path, schema: str, config_hash: str, what: str = "configuration") -> bool:
