@@ -146,3 +146,30 @@ def test_real_ctrl_c_while_a_checkpoint_is_written_lets_it_finish():
     with pytest.raises(Interrupted) as exc:
         drive(_add_one, _state(), n_chunks=5, checkpoint=save, quiet=True)
     assert saved == [1, 2] and exc.value.checkpointed == 2
+
+
+def test_real_ctrl_c_whose_exception_is_swallowed_still_stops_the_run():
+    """Found by hand on ``jaxdpi inhaler``: a SIGINT that lands in a garbage-collector
+    callback (JAX registers one) raises KeyboardInterrupt there, where Python prints and
+    drops it, and the run went on to its end. The loop remembers the signal and stops
+    after the chunk it arrived in."""
+    import os
+    import signal
+
+    saved = []
+
+    def advance(s):
+        if int(s["n"]) == 1:
+            try:  # what a gc callback does with the exception
+                os.kill(os.getpid(), signal.SIGINT)
+                for _ in range(1000):  # let the handler run here
+                    pass
+            except KeyboardInterrupt:
+                pass
+        return _add_one(s)
+
+    with pytest.raises(Interrupted) as exc:
+        drive(
+            advance, _state(), n_chunks=5, checkpoint=lambda d, s, st: saved.append(d), quiet=True
+        )
+    assert saved == [1] and exc.value.checkpointed == 1 and exc.value.chunks_done == 1

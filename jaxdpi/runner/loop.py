@@ -110,6 +110,30 @@ def _interrupt_deferred():
         raise KeyboardInterrupt
 
 
+@contextlib.contextmanager
+def _interrupt_remembered(pending: list):
+    """SIGINT raises ``KeyboardInterrupt`` as usual *and* is remembered in ``pending``.
+
+    Python runs a signal handler wherever the interpreter is, and an exception raised
+    inside a garbage-collector callback (JAX registers one) is printed and dropped:
+    measured, a Ctrl-C that landed there was lost and the run went on to the end. The
+    loop therefore also checks ``pending`` between chunks and raises then.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(*_):
+        pending.append(True)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def drive(
     advance_chunk: Callable[[Any], Any],
     state,
@@ -162,7 +186,8 @@ def drive(
         progress = Progress(n_chunks, label, enabled=not quiet, unit="chunks", initial=start_chunk)
     done = start_chunk
     saved = start_chunk if checkpoint is not None and start_chunk > 0 else None
-    with progress as bar:
+    pending = []  # Ctrl-C seen, even if its KeyboardInterrupt was swallowed somewhere
+    with progress as bar, _interrupt_remembered(pending):
         try:
             for k in range(start_chunk, n_chunks):
                 if until is not None and until(state):
@@ -178,6 +203,8 @@ def drive(
                     stats.timed_chunks += 1
                     stats.timed_s += elapsed
                 stats.chunks_run += 1
+                if pending:
+                    raise KeyboardInterrupt
                 if check is not None:
                     check(state)
                 if on_chunk is not None:
@@ -188,6 +215,8 @@ def drive(
                         saved = k + 1
                 done = k + 1
                 bar.update(measure(done, state))
+                if pending:
+                    raise KeyboardInterrupt
         except KeyboardInterrupt as exc:
             if isinstance(exc, Interrupted):
                 raise
