@@ -1,12 +1,6 @@
-"""LAMMPS side of the DEM speed benchmark (GRANULAR package, Debian's ``lmp``).
-
-Runs the shared anchor inputs (``in.bench_a`` / ``in.bench_b`` and their data and
-include files, see ``shared/anchors/README.md``) in a temporary copy, one MPI rank,
-optionally pinned to one core with ``taskset``, and reads the throughput from the
-LAMMPS log::
-
-    Loop time of T on P procs for S steps with A atoms
-    particle-steps / s = A * S / T          (setup excluded, as in the README)
+"""LAMMPS side of the DEM speed benchmark (GRANULAR package, Debian's ``lmp``): the
+command line around :mod:`jaxdpi.io.lammps_reference`, whose docstring says how the
+anchor inputs are run and how particle-steps/s is read from the LAMMPS log.
 
 The runner and log parser are :mod:`jaxdpi.io.lammps_reference`::
 
