@@ -99,7 +99,7 @@ class ImpactBatch(NamedTuple):
 
 def equilibrium_overlap(spec: AgglomerateSpec, params: DEMParams) -> float:
     """API-carrier overlap (m) where the Hertz spring balances the saturated van der
-    Waals pull A R*/(6 s_min^2) (PHYSICS.md sections 2-3; weights cancel)."""
+    Waals pull A R*/(6 s_min^2) (docs/physics.md §2–3; weights cancel)."""
     rc, ra = spec.carrier_radius, spec.sim_api_radius
     r_star = rc * ra / (rc + ra)
     young = np.asarray(params.young, float)

@@ -1,6 +1,6 @@
 """Coarse-graining constructions: representative API and Discrete Parcel Method parcels.
 
-Representative particle approach (Liu et al. 2021, PHYSICS.md section 4): all carriers
+Representative particle approach (Liu et al. 2021, docs/physics.md §4): all carriers
 are kept; of n_api primary API only n_api / N are simulated, each with weight w = N.
 The DEM then multiplies pair forces by max(w_i, w_j) and mass/inertia by w
 (:mod:`jaxdpi.dem.interactions`), so nothing else changes here but the weights.

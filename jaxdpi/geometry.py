@@ -1,4 +1,4 @@
-"""The screen-haler (PHYSICS.md §6) described once, for the gas and the particles.
+"""The screen-haler (docs/physics.md §6) described once, for the gas and the particles.
 
 :class:`ScreenHalerGeometry` is the device: its signed distance φ (< 0 in the gas) gives
 the gas its solid indicator (``jaxdpi.cfd``), and :meth:`ScreenHalerGeometry.dem_walls`
@@ -98,7 +98,7 @@ class DoseCone:
 
 @dataclasses.dataclass(frozen=True)
 class ScreenHalerGeometry:
-    """The screen-haler L (PHYSICS.md §6), lengths in m.
+    """The screen-haler L (docs/physics.md §6), lengths in m.
 
     Horizontal tube along x, outlet plane at x = 0 (flow in −x), closed at
     ``length``; vertical riser of the same diameter with axis at ``riser_x``,
@@ -151,7 +151,7 @@ class ScreenHalerGeometry:
         return (phi < 0.0) & (x[..., 0] >= self.dem_exit_x) & (x[..., 2] <= self.riser_top)
 
     def pile_cone(self, axis_x=39e-3, base_radius=0.8e-3, height=1e-3) -> DoseCone:
-        """The dose cone (PHYSICS.md §6): on the floor z = 0 under the riser, axis y = 0.
+        """The dose cone (docs/physics.md §6): on the floor z = 0 under the riser, axis y = 0.
 
         The floor is curved across (z = r − sqrt(r² − y²)): at the base's rim
         (|y| = 0.8 mm) it lies 0.09 mm above z = 0, so points of the cone's lowest

@@ -1,4 +1,4 @@
-"""Material parameters and effective pair properties (PHYSICS.md sections 1-2).
+"""Material parameters and effective pair properties (docs/physics.md §1–2).
 
 Everything here is a pure function of arrays, so it can be traced, ``vmap``-ed and
 differentiated. Units are SI throughout.

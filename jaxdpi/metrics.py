@@ -1,6 +1,6 @@
 """Clusters, dispersion fraction (DF), fine particle fraction (FPF) and a smooth DF.
 
-Definitions (Liu et al. 2021; PHYSICS.md section 7):
+Definitions (Liu et al. 2021; docs/physics.md §7):
 
 * two particles are *linked* when they touch or overlap: centre distance minus the
   radii below ``link_gap`` (default 1e-12 m); clusters are the connected components;
@@ -31,7 +31,7 @@ import jax.numpy as jnp
 
 from jaxdpi import materials as mat
 
-LINK_GAP = 1e-12  # m; PHYSICS.md section 7
+LINK_GAP = 1e-12  # m; docs/physics.md §7
 DEFAULT_CUTOFF = 5e-6  # m; FPF volume-equivalent diameter cut-off
 # A cluster at exactly the cut-off counts (5 um singlets for 5 um API; 15 x 2 um API);
 # the relative slack absorbs the rounding of n^(1/3) d.

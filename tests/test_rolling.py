@@ -41,3 +41,47 @@ def test_rolling_sphere_decelerates_at_five_sevenths_mu_r_g(model):
     # Still rolling without slip: surface speed at the contact ~ 0.
     slip = v2 - float(state.particles.omega[0, 1]) * R_API
     assert abs(slip) < 1e-3 * v2
+
+
+@pytest.mark.parametrize("cap", ["liggghts", "total"])
+def test_epsd2_cap_reads_the_tangential_caps_normal_force(cap):
+    """A loaded epsd2 rolling spring on a contact whose damped Hertz force is attractive
+    (fast separation): the cap is mu_r |F_n| R* in the authors' mode and zero in 'total'
+    mode, which reads max(F_n, 0) like the tangential cap (docs/physics.md §2)."""
+    import jax.numpy as jnp
+
+    from jaxdpi.dem.forces import hertz_mindlin_contact
+
+    r = R_API
+    y_star = float(mat.effective_young(1e9, 0.35, 1e9, 0.35))
+    g_star = 1e9 / (4 * (2 - 0.35) * (1 + 0.35))
+    m_star = float(mat.sphere_mass(r, 1520.0)) / 2
+    beta = np.log(0.5) / np.sqrt(np.log(0.5) ** 2 + np.pi**2)
+    delta, v_sep, mu_r, r_star = 1e-9, 2.0, 0.05, r / 2
+    one = lambda v: jnp.asarray([v], dtype=float)  # noqa: E731
+    res = hertz_mindlin_contact(
+        n=jnp.asarray([[0.0, 0.0, 1.0]]),
+        delta=one(delta),
+        v_rel=jnp.asarray([[0.0, 0.0, v_sep]]),
+        omega_i=jnp.asarray([[1e3, 0.0, 0.0]]),
+        omega_j=jnp.zeros((1, 3)),
+        c_i=one(r - delta / 2),
+        c_j=one(r - delta / 2),
+        r_star=one(r_star),
+        m_star=one(m_star),
+        y_star=one(y_star),
+        g_star=one(g_star),
+        beta=one(beta),
+        mu_s=0.45,
+        mu_r=mu_r,
+        xi=jnp.zeros((1, 3)),
+        roll=jnp.asarray([[1.0, 0.0, 0.0]]),  # far past any cap
+        dt=1e-9,
+        rolling_model="epsd2",
+        tangential_cap=cap,
+    )
+    f_n = float(res.normal_force[0])
+    assert f_n < 0  # the dashpot has turned the Hertz force attractive
+    torque = float(np.linalg.norm(res.rolling_torque_i[0]))
+    expected = mu_r * abs(f_n) * r_star if cap == "liggghts" else 0.0
+    assert torque == pytest.approx(expected, rel=1e-12, abs=1e-30)

@@ -1,4 +1,4 @@
-"""Gas phase: LES on a staggered grid with volume penalisation (PHYSICS.md §5–6).
+"""Gas phase: LES on a staggered grid with volume penalisation (docs/physics.md §5–6).
 
 Public API::
 

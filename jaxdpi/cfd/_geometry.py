@@ -96,7 +96,7 @@ class StraightPipe:
         return (n_len, n_across, n_across), (0.0, -half, -half)
 
 
-# --- screen-haler (PHYSICS.md §6) ---------------------------------------
+# --- screen-haler (docs/physics.md §6) ---------------------------------------
 
 
 # The device itself is described once, in jaxdpi.geometry, for the gas and the DEM.

@@ -1,4 +1,4 @@
-"""Explicit momentum terms in volume-fraction form (PHYSICS.md §5, eq. 1).
+"""Explicit momentum terms in volume-fraction form (docs/physics.md §5, eq. 1).
 
 For component d at its faces, per unit density:
 ``∂(ε u_d)/∂t = −∇·(ε u u_d) + ∇·(ε ν_eff (∇u + ∇uᵀ))_d + f_d/ρ``

@@ -206,7 +206,7 @@ def screen_haler(
     advection="central",
     time_scheme="ab2",
 ):
-    """Parameters for the screen-haler (PHYSICS.md §6).
+    """Parameters for the screen-haler (docs/physics.md §6).
 
     Args:
       spacing: cell edge h [m] (paper: 0.2e-3); at least 8 cells across the tube.

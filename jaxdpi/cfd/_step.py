@@ -2,7 +2,7 @@
 
 One forward-Euler step of the volume-fraction momentum equation with
 sub-grid viscosity, implicit Brinkman penalisation of the solid and an
-ε-weighted projection (PHYSICS.md §5):
+ε-weighted projection (docs/physics.md §5):
 
 1. ν_t from the configured model at t^n;
 2. (ε u)* = ε^n u^n + Δt [−∇·(ε u u) + ∇·(ε ν_eff (∇u + ∇uᵀ)) + f/ρ],

@@ -120,7 +120,7 @@ def schema():
                 "paper",
                 str,
                 "",
-                "dose cone: the paper's (PHYSICS.md 6: r 0.8 mm, h 1 mm) or one of that shape fitted to the dose",
+                "dose cone: the paper's (docs/physics.md §6: r 0.8 mm, h 1 mm) or one of that shape fitted to the dose",
                 choices=("paper", "fitted"),
             ),
             "cutoff": Key(5e-6, float, "m", "FPF volume-equivalent diameter cut-off", gt=0),

@@ -1,4 +1,4 @@
-"""Two-way CFD–DEM coupling (PHYSICS.md §5): drag laws, particle↔grid mapping, the step.
+"""Two-way CFD–DEM coupling (docs/physics.md §5): drag laws, particle↔grid mapping, the step.
 
 Public API::
 

@@ -14,7 +14,7 @@ approach multiplies the primary force by the number of primaries a particle stan
 Laws (``DRAG_LAWS``):
 
 * ``"wen_yu"`` — the authors' choice (Wen & Yu 1966, as in CFDEMcoupling's
-  ``WenYuDrag`` and the authors' ``WenYuRepresentativeDrag``, PHYSICS.md §5):
+  ``WenYuDrag`` and the authors' ``WenYuRepresentativeDrag``, docs/physics.md §5):
   C_D = 24/Re (1 + 0.15 Re^0.687) ε^−1.65 for Re < 1000, 0.44 ε^−1.65 above,
   F = (π/8) d² ρ_f C_D |u_r| u_r, hence F̂ = (1 + 0.15 Re^0.687) ε^−2.65 (Re < 1000),
   (0.44/24) Re ε^−2.65 above.

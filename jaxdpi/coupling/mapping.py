@@ -1,7 +1,7 @@
 """Particle volume onto the gas grid: CFDEMcoupling's ``divided`` 29-point scheme.
 
 Each sphere of radius R is split into 29 equal volumes (Radl et al., 2015, as in
-CFDEMcoupling's ``divided`` void-fraction model, PHYSICS.md §5): its centre plus two
+CFDEMcoupling's ``divided`` void-fraction model, docs/physics.md §5): its centre plus two
 shells of 14 points at radii 0.6276 R and 0.9085 R — 8 points at polar angles π/4, 3π/4
 and azimuths π/4, 3π/4, 5π/4, 7π/4, and 6 on the ±x, ±y, ±z axes. Each point puts
 V/29 into the cell that holds it, so a sphere well inside a cell puts all its volume

@@ -1,4 +1,4 @@
-"""Contact and cohesion force laws, evaluated for arrays of pairs (PHYSICS.md sections 2-3).
+"""Contact and cohesion force laws, evaluated for arrays of pairs (docs/physics.md §2–3).
 
 All functions act on one *primary* pair at primary sizes (the representative weight
 is applied by the caller, see :mod:`jaxdpi.dem.interactions`). Shapes: ``(P,)`` for
@@ -58,7 +58,7 @@ class HertzCoefficients(NamedTuple):
 
 
 def hertz_coefficients(delta, y_star, g_star, r_star, m_star, beta):
-    """LIGGGHTS ``hertz`` + ``tangential history`` coefficients (PHYSICS.md section 2).
+    """LIGGGHTS ``hertz`` + ``tangential history`` coefficients (docs/physics.md §2).
 
     S_n = 2 Y* sqrt(R* delta), S_t = 8 G* sqrt(R* delta), k_n = (4/3) Y* sqrt(R* delta),
     k_t = S_t, gamma = -2 sqrt(5/6) beta sqrt(S m*). Zero where delta <= 0.
@@ -100,7 +100,7 @@ def cohesion_magnitude(raw_force, hamaker, gap, s_min, s_max, theta, s_shift, s_
     s_shift = 0, s_soft = s_min): F = raw(A, max(s, s_min)) for s < s_max, else 0; every
     overlapping contact (s < 0) gets the saturated value.
 
-    With the Gu et al. softening correction (PHYSICS.md section 3): F = raw(theta A, s_min)
+    With the Gu et al. softening correction (docs/physics.md §3): F = raw(theta A, s_min)
     for s < s_soft, raw(A, s - s_shift) for s_soft <= s < s_max, where s_shift and s_soft
     are solved by :func:`jaxdpi.dem.softening.softening_gaps`.
     """
@@ -160,7 +160,9 @@ def hertz_mindlin_contact(
         r_star, m_star, y_star, g_star, beta: (P,) pair properties.
         mu_s, mu_r: sliding and rolling friction coefficients (scalars or (P,)).
         xi, roll: (P,3) tangential and rolling spring histories.
-        dt: time step (s). rolling_model: 'cdt', 'epsd2' or 'none' (static).
+        dt: time step (s). rolling_model: 'cdt', 'epsd2' or 'none' (static); the
+            'epsd2' spring is capped at mu_r F R* with the normal force F of the
+            tangential cap's mode (|F_n| for 'liggghts', max(F_n, 0) for 'total').
         tangential_cap: Coulomb limit of the tangential force (static):
 
             * 'liggghts' (LIGGGHTS ``tangential history``, the authors' code): the trial
@@ -237,7 +239,11 @@ def hertz_mindlin_contact(
         roll_new = tangential_part(roll, n) + omega_rel_t * dt
         trial = -k_r[:, None] * roll_new
         trial_mag = safe_norm(trial)
-        cap = mu_r * abs_f_normal * r_star
+        # The rolling cap reads the same normal force as the tangential cap: |F_n| in
+        # the authors' mode, the repulsive part max(F_n, 0) in 'total' mode (no rolling
+        # resistance from a Hertz force turned attractive by the dashpot).
+        cap_normal = abs_f_normal if tangential_cap == "liggghts" else jnp.maximum(f_normal, 0.0)
+        cap = mu_r * cap_normal * r_star
         r_scale = jnp.where(trial_mag > cap, cap / jnp.where(trial_mag > 0, trial_mag, 1.0), 1.0)
         roll_new = roll_new * r_scale[:, None]
         m_roll = trial * r_scale[:, None]

@@ -1,6 +1,6 @@
 """Forces and torques on all particles: pair lists, walls and gravity.
 
-This is where the representative particle approach lives (PHYSICS.md section 4): every
+This is where the representative particle approach lives (docs/physics.md §4): every
 pair force is computed for one *primary* pair and multiplied by max(w_i, w_j); the
 same force acts on both partners (Newton's third law, so momentum is conserved
 exactly); wall forces are multiplied by the particle's w; gravity acts on m w.

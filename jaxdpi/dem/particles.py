@@ -19,7 +19,7 @@ class Particles(eqx.Module):
         mass: (N,) mass (kg) of one primary sphere.
         weight: (N,) representative weight w: number of primaries a particle stands for
             (1 for carriers, N for representative API). Mass and inertia are multiplied by w;
-            pair forces by max(w_i, w_j) (PHYSICS.md section 4).
+            pair forces by max(w_i, w_j) (docs/physics.md §4).
         species: (N,) int, 0 = carrier, 1 = API.
         active: (N,) bool; inactive slots are frozen and do not interact.
         pid: (N,) int particle ids (stable across the run).

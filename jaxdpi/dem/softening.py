@@ -1,7 +1,7 @@
 """Stiffness softening with the Gu, Ozel & Sundaresan (2016) cohesion correction.
 
 A softer Young's modulus lets the DEM take larger time steps, but it changes how much
-energy a cohesive contact absorbs. The correction (PHYSICS.md section 3) scales the
+energy a cohesive contact absorbs. The correction (docs/physics.md §3) scales the
 Hamaker constant near contact by theta = (Y_sim / Y_real)^0.4 and shifts the outer part
 of the law by s0:
 

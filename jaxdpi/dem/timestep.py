@@ -1,4 +1,4 @@
-"""Time-step advisor: Rayleigh time and Hertz contact duration (PHYSICS.md section 2)."""
+"""Time-step advisor: Rayleigh time and Hertz contact duration (docs/physics.md §2)."""
 
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ diameters, densities (paper Table 2: 1520 kg/m^3 both) and the API mass fraction
 m_API / (m_API + m_carrier) (paper: 0.045). :class:`DoseSpec` turns it into
 
 - the primary counts: carriers, API per carrier (:func:`agglomerate.api_count`), all API;
-- the simulated entities for a method (Liu et al. 2021, section 3.3, PHYSICS.md section 4):
+- the simulated entities for a method (Liu et al. 2021, section 3.3, docs/physics.md §4):
 
   ``full``            N = 1: every carrier and every API;
   ``representative``  all carriers; n_api / N API of weight N per carrier (N must divide

@@ -1,4 +1,4 @@
-"""The settled dose pile on the inhaler floor (PHYSICS.md section 6, paper Fig. 7).
+"""The settled dose pile on the inhaler floor (docs/physics.md §6, paper Fig. 7).
 
 :func:`build_pile` runs four stages, all seeded:
 
@@ -72,7 +72,7 @@ from jaxdpi.dem import (
 from jaxdpi.scenarios import agglomerate as ag
 from jaxdpi.scenarios.dose import DoseSpec
 
-TUBE_DIAMETER = 7e-3  # m, screen-haler horizontal tube (PHYSICS.md section 6)
+TUBE_DIAMETER = 7e-3  # m, screen-haler horizontal tube (docs/physics.md §6)
 TUBE_LENGTH = 45e-3  # m
 RANDOM_CLOSE_PACKING = 0.64  # bound on the envelope packing fraction in the cone
 
@@ -117,7 +117,7 @@ class Cone:
 
 
 def fitted_cone(n_carriers, envelope_radius, fill=0.3, aspect=1.25, base_centre=(39e-3, 0.0, 0.0)):
-    """A cone of the paper's shape (height / base radius = ``aspect``; PHYSICS.md: 1 mm /
+    """A cone of the paper's shape (height / base radius = ``aspect``; docs/physics.md §6: 1 mm /
     0.8 mm) just big enough for ``n_carriers`` envelope spheres of radius r (m) at
     envelope packing fraction ``fill``.
 
@@ -450,7 +450,7 @@ def build_pile(
     Args:
         dose: DoseSpec (method 'full', 'representative' or 'parcel'; integer N for
             'representative').
-        cone: Cone (default: PHYSICS.md section 6, axis x = 39 mm, y = 0, floor z = 0,
+        cone: Cone (default: docs/physics.md §6, axis x = 39 mm, y = 0, floor z = 0,
             base radius 0.8 mm, height 1 mm).
         walls: tuple of DEM walls (default :func:`tube_walls`).
         params: DEMParams with gravity (default the paper's Table 2, g = 9.81 m/s^2 along
