@@ -104,6 +104,9 @@ def schema():
                 gt=0,
             ),
             "pressure_force": Key(True, bool, "", "pressure-gradient force on particles"),
+            "buoyancy": Key(
+                False, bool, "", "Archimedes force -rho_f V g on particles in the gas (no reaction)"
+            ),
             "eps_min": Key(0.3, float, "", "lower clip of the gas volume fraction", gt=0, lt=1),
             "dem_dt": Key(None, float | None, "s", "DEM step (default: advisor)", gt=0),
         },
@@ -291,6 +294,7 @@ def coupled_setup(cfg, gas, dem_params, dem_config, walls, dem_dt, drag_mode=Non
         drag_law=c["drag_law"],
         drag_mode=drag_mode or c["drag_mode"],
         pressure_force=c["pressure_force"],
+        buoyancy=c["buoyancy"],
     )
 
 

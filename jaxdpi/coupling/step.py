@@ -89,6 +89,13 @@ class CouplingConfig:
         drop to 1e-4 (experiments/COUPLING_NOTES.md).
       two_way: give the gas the reaction of the drag (``False``: one-way coupling, the
         gas only sees ε; for validation against single-particle analytic solutions).
+      buoyancy: add the Archimedes force −ρ_f V g (V the volume the particle stands for,
+        g the DEM gravity) to every particle in the gas, held over the block like the
+        pressure-gradient force. The gas has no gravity, so its pressure has no
+        hydrostatic part and −V ∇p carries no buoyancy; the gas gets no reaction (the
+        hydrostatic pressure this stands for is borne by the walls), as CFDEMcoupling's
+        ``Archimedes`` model. Off by default: the size is ρ_f/ρ_p of the weight, 8e-4
+        for lactose in air.
     """
 
     substeps: int = 1000
@@ -98,6 +105,7 @@ class CouplingConfig:
     drag_mode: str = "held"
     two_way: bool = True
     interpolation: str = "trilinear"
+    buoyancy: bool = False
 
     def __post_init__(self):
         if int(self.substeps) != self.substeps or self.substeps < 1:
@@ -313,14 +321,25 @@ def particle_fluid_force(setup: CoupledSetup, gas: cfd.GasState, particles, ex: 
     return drag_force, press
 
 
+def buoyancy_force(setup: CoupledSetup, particles):
+    """(N, 3) Archimedes force −ρ_f V g [N] on particles in the gas (zero when
+    ``config.buoyancy`` is off); V = w × 4/3 π r³, the volume a particle stands for."""
+    if not setup.config.buoyancy:
+        return jnp.zeros_like(particles.x)
+    mask = in_gas(setup.gas, particles.x, particles.active)
+    f = -setup.gas.rho * represented_volume(particles)[:, None] * setup.dem.gravity[None, :]
+    return jnp.where(mask[:, None], f, 0.0)
+
+
 def _next_block(setup: CoupledSetup, dem, gas, primaries, last_fluid, drag_force, press, n):
     """State for the next block: held force, stored force switched to the new fluid force."""
-    booked = drag_force + press
+    booked = drag_force + press  # what the gas takes the reaction of (not the buoyancy)
+    buoyancy = buoyancy_force(setup, dem.particles)
     if setup.config.drag_mode == "substep" and setup.config.drag:
-        held = press
-        start = press + _substep_drag(setup, gas, primaries)(dem.particles)
+        held = press + buoyancy
+        start = held + _substep_drag(setup, gas, primaries)(dem.particles)
     else:
-        held = start = booked
+        held = start = booked + buoyancy
     # The force stored for the next first half kick switches to the new fluid force.
     dem = eqx.tree_at(
         lambda s: (s.force, s.external_force), dem, (dem.force - last_fluid + start, held)
@@ -335,7 +354,10 @@ def coupled_step(setup: CoupledSetup, state: CoupledState) -> CoupledState:
     dem, last_fluid, delivered = _dem_block(setup, state)
     substep = setup.config.drag_mode == "substep" and setup.config.drag
     # What the particles received beyond what the gas booked last step (substep mode).
-    correction = delivered - state.booked if substep else None
+    # The held buoyancy (a function of the block's start state) has no gas reaction.
+    correction = (
+        delivered - state.booked - buoyancy_force(setup, state.dem.particles) if substep else None
+    )
     ex = gas_exchange(setup, state.gas, dem.particles, state.primaries, correction)
     gas = cfd.step(setup.gas, state.gas, ex.forcing)
     drag_force, press = particle_fluid_force(setup, gas, dem.particles, ex)

@@ -93,6 +93,7 @@ def build_setup(
     drag_law="wen_yu",
     drag_mode="held",
     pressure_force=True,
+    buoyancy=False,
 ) -> CoupledSetup:
     """The coupled set-up with K = ceil(Δt_CFD / ``dem_dt_max``) DEM steps per gas step."""
     gas = coupling.with_variable_eps(gas)
@@ -101,6 +102,7 @@ def build_setup(
         drag_law=drag_law,
         drag_mode=drag_mode,
         pressure_force=pressure_force,
+        buoyancy=buoyancy,
     )
     return CoupledSetup(
         dem=dem_params,

@@ -206,6 +206,65 @@ def test_terminal_settling_velocity(diameter, dt_gas, substeps, n_steps):
     assert abs(hist[-1, 2] - hist[-2, 2]) < 1e-4 * v_t  # steady
 
 
+@pytest.mark.parametrize("drag_mode", ["held", "substep"])
+def test_buoyancy_is_archimedes_force_on_particles_in_gas(drag_mode):
+    # Still gas, gravity -z: with the buoyancy switch the held fluid force on a particle
+    # at rest is exactly -rho_f V w g (V the primary volume, w the primaries it stands
+    # for); off, it is zero (the gas pressure has no hydrostatic part).
+    gp = _box(n=4, h=2e-3, dt=1e-5)
+    g = np.array([0.0, 0.0, -9.81])
+    x = [[4e-3, 4e-3, 4e-3], [2e-3, 6e-3, 3e-3]]
+    radius, weight = np.array([35e-6, 2.5e-6]), np.array([1.0, 10.0])
+    p = make_particles(x=x, radius=radius, density=1520.0, species=[0, 1], weight=weight)
+    dem_params = DEMParams.create(gravity=tuple(g))
+    expected = -RHO_AIR * (weight * 4 / 3 * np.pi * radius**3)[:, None] * g[None, :]
+    for on in (True, False):
+        setup, dem = _setup(gp, p, dem_params, buoyancy=on, drag_mode=drag_mode, two_way=False)
+        st = cs.init_state(setup, dem)
+        held = np.asarray(st.dem.external_force)
+        np.testing.assert_allclose(held, expected if on else 0.0, rtol=1e-12, atol=1e-30)
+        # the gas takes no reaction of it
+        np.testing.assert_allclose(np.asarray(st.booked), 0.0, atol=1e-30)
+
+
+def test_terminal_settling_velocity_with_buoyancy():
+    # As test_terminal_settling_velocity (70 um carrier), with the buoyancy switch: the
+    # sphere falls at the speed where Wen-Yu drag balances weight minus Archimedes force.
+    gp = _box(n=4, h=2e-3, dt=2.5e-3)
+    diameter = 70e-6
+    r = diameter / 2
+    p = _single(r, centre=(4e-3, 4e-3, 6e-3))
+    dem_params = DEMParams.create(gravity=(0, 0, -9.81))
+    setup, dem = _setup(gp, p, dem_params, substeps=10, two_way=False, buoyancy=True)
+    st, hist = _run_history(setup, cs.init_state(setup, dem), 100)
+    eps = _eps_at(setup, st)
+    volume = 4 / 3 * np.pi * r**3
+    apparent_weight = (1520.0 - RHO_AIR) * volume * 9.81
+
+    def speed(load):
+        def balance(v):
+            beta = float(
+                drag.drag_coefficient(
+                    "wen_yu",
+                    jnp.asarray([diameter]),
+                    jnp.asarray([eps]),
+                    jnp.asarray([[0, 0, v]]),
+                    RHO_AIR,
+                    NU_AIR,
+                )[0]
+            )
+            return beta * v - load
+
+        return brentq(balance, 1e-8, 10.0, xtol=1e-14)
+
+    v_t, v_no_buoyancy = speed(apparent_weight), speed(1520.0 * volume * 9.81)
+    # The two speeds differ by 8e-4 relative; the simulated speed must resolve that:
+    # within 5 % of the difference (measured 1.3 %, the remaining transient after
+    # 12.5 relaxation times, e^-12.5 = 4e-6 relative).
+    assert -hist[-1, 2] == pytest.approx(v_t, rel=1e-2)
+    assert abs(-hist[-1, 2] - v_t) < 0.05 * (v_no_buoyancy - v_t)
+
+
 def test_relaxation_into_uniform_stream():
     # A sphere released at rest into a uniform 0.2 m/s stream follows the drag-law ODE.
     u0 = 0.2
