@@ -228,7 +228,6 @@ def default_case(args, say):
     from jaxdpi.geometry import ScreenHalerGeometry
 
     cfg = cli.resolve_settings(argparse.Namespace(config=args.config))
-    cfg["coupling"].setdefault("cfd_dt", None)  # read by cli._gas, absent from the schema
     if args.settle_time is not None:
         cfg["run"]["settle_time"] = args.settle_time
     dose = cli._dose(cfg)
@@ -418,7 +417,6 @@ def paper_case(args, say):
         for name, e in STIFFNESS.items()
     }
     cfg = cli.resolve_settings(argparse.Namespace(config=None))
-    cfg["coupling"].setdefault("cfd_dt", None)
     cfg["gas"]["spacing"] = args.paper_spacing
     # Gas at its own stable step for the run (0.9 x safe at the top speed of a run to
     # end_time): the authors' 1e-5 s (implicit) is refused by the explicit scheme.

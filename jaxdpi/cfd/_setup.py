@@ -84,8 +84,9 @@ def wall_time(spacing, nu, reference_speed=0.0):
     is ~ shear · h, small, so the validation pipes pass 0 (viscous time only);
     in the screen-haler the wall layer is not resolved (h⁺ ≈ 24 at 0.2 mm)
     and the first gas cells move at a good fraction of the inlet speed, so it
-    passes the peak inlet speed, and τ_w equals the default Δt there
-    (U h/ν ≈ 400 at 0.2 mm).
+    passes the peak inlet speed, and τ_w equals van Leer + Euler's default
+    Δt there (U h/ν ≈ 400 at 0.2 mm); the default central + AB2 step is about
+    9× shorter, so τ_w spans several steps.
 
     Args:
       spacing: h [m]; nu: kinematic viscosity [m²/s];
@@ -228,8 +229,9 @@ def screen_haler(
         the sub-grid model's dissipation from the screen-haler's flow at 0.5 mm,
         lost 14 % of the flux of a laminar Re = 100 pipe along the grid's
         diagonal (central: 1.8 %), and put the coarse decaying-turbulence runs
-        further from the resolved reference. It costs a 6.7× shorter step on
-        the 70 L/min plateau at 0.5 mm (1.11e-6 against 7.44e-6 s).
+        further from the resolved reference. It costs a 9× shorter step on
+        the 70 L/min plateau at 0.5 mm (8.26e-7 against 7.44e-6 s, each
+        scheme at its own design peak, 2.5× and 2.0× the inlet speed).
       until: time [s] the run ends at, or ``None``. A run that stops during the
         ramp never sees the plateau speed: the time step is then set, and
         checked, for the largest inlet speed it reaches, min(rate · until,
@@ -248,7 +250,7 @@ def screen_haler(
     the viscous sublayer is not resolved and there is no wall model; the
     resolved viscous wall shear is well below the Blasius value (measured
     ≈ 5× lower at 0.5 mm, see experiments/gas_screen_haler.py and
-    CFD_NOTES.md).
+    experiments/GAS_NOTES.md).
     """
     geom = geometry or geo.ScreenHaler()
     check_positive("spacing", spacing)

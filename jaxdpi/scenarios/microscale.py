@@ -51,7 +51,7 @@ TEST_TYPES = {
     "agglomerate_45": ("agglomerate", 45.0),
 }
 
-# Default: finishes in about 10 min on a 2-core laptop CPU (see MICROSCALE_NOTES.md).
+# Default: finishes in about 5 min on a quiet 2-core CPU (4 min 43 s measured; README).
 DEFAULT = {
     "agglomerate": {"n_api": 130, "method": "representative"},
     "sweep": {
