@@ -79,3 +79,18 @@ class Checkpoint:
             progress=progress,
             skeleton=None if self.skeleton is None else self.skeleton(state),
         )
+
+
+def earlier_wall_s(path, kind: str) -> float | None:
+    """Wall seconds a run spent in earlier sessions, up to its last checkpoint (the
+    ``wall_s`` its saver recorded in the header's progress; 0 if it recorded none).
+
+    None if there is no checkpoint at ``path`` or it is not a readable ``kind`` header:
+    a damaged one is left for the run itself to refuse, with its own message."""
+    if not os.path.exists(path):
+        return None
+    try:
+        header = ckpt.read_header(path, kind=kind)
+    except ckpt.CheckpointError:
+        return None
+    return float(header.get("progress", {}).get("wall_s", 0.0))

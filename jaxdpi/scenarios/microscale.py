@@ -36,11 +36,11 @@ import time
 import numpy as np
 
 from jaxdpi.dem import DEMParams
-from jaxdpi.io.checkpoint import CheckpointError, read_header
 from jaxdpi.io.hdf5_results import ResultsFile, check_writable
 from jaxdpi.io.xdmf_particles import write_xdmf
 from jaxdpi.metrics import check_cutoff
 from jaxdpi.runner import Checkpoint, Interrupted
+from jaxdpi.runner.resume import earlier_wall_s
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates
 from jaxdpi.scenarios.impact import PAIR_SEED_OFFSET, ImpactSpec, check_speeds, run_impacts
 
@@ -192,7 +192,7 @@ def run_sweep(cfg: dict, out_dir, progress=True, log=print) -> dict:
                     spec, plan.seeds + PAIR_SEED_OFFSET, plan.params, **_formation_kwargs(plan)
                 )
             api_b = formed_cache[kb].api_positions
-        earlier = _earlier_wall(ck)
+        earlier = earlier_wall_s(ck.path, "impact")
         if earlier is not None:
             log(f"[{k + 1}/{len(points)}] {name}: resuming from {ck.path}")
         try:
@@ -285,18 +285,6 @@ def _remove_if_empty(folder) -> None:
         folder.rmdir()
     except OSError:  # absent, or other points' checkpoints are still there
         pass
-
-
-def _earlier_wall(ck: Checkpoint) -> float | None:
-    """Seconds the point's impacts ran in earlier sessions (up to their last checkpoint),
-    None if there is no checkpoint (a damaged one is left for the impact run to refuse)."""
-    if not ck.exists():
-        return None
-    try:
-        header = read_header(ck.path, kind="impact")
-    except CheckpointError:
-        return None
-    return float(header.get("progress", {}).get("wall_s", 0.0))
 
 
 def _summarise(data):
