@@ -14,22 +14,45 @@ and coarsening factor; Hamaker constant, s_min, density, speed and seed may diff
 one *group* and run as one compiled batched call: ``vmap`` over the stacked parameter
 pytrees and initial states (:func:`jaxdpi.scenarios.impact.run_impact_members`), the
 batch axis sharded over every local device (:mod:`jaxdpi.runner.shard`). Groups are
-found automatically (:func:`group_points`). Finished points are skipped on a rerun
-(resume point by point; the results file, :mod:`jaxdpi.io.sweep_results`, is written
-atomically after every group).
+found automatically (:func:`group_points`).
+
+Resume (rerun the same command, or :func:`run` with the same store):
+
+* between groups: the results file (:mod:`jaxdpi.io.sweep_results`) is written
+  atomically after every group, and groups whose points it holds are skipped;
+* inside a group: a microscale group runs on :func:`jaxdpi.runner.drive` with a
+  checkpoint of the whole batch after every stopping-rule check
+  (``OUT/checkpoints/group_<k>.json`` + leaves, the runner's checkpoint format, written
+  by :func:`jaxdpi.scenarios.impact.run_impact_members`), so an interrupted group (Ctrl-C
+  or kill) continues from its last check, bit for bit; the checkpoint is removed once
+  the group is in the results file. Its header holds the batch's settings (layout, run
+  control, speeds, a digest of every member's start and parameters): a checkpoint of
+  another batch (the configuration changed in anything the group depends on) is
+  refused with a ValueError naming it; the results file refuses any changed
+  configuration before that (its config hash). Formation is redone on resume
+  (deterministic per seed; the digest checks it gave the same starts);
+* an inhaler point is a whole ``jaxdpi inhaler`` run with its own checkpoint
+  (``OUT/points/<name>/checkpoint.json``, after every output), resumed with ``--resume``
+  and removed once the point is stored; the point's configuration is rewritten when
+  it changed, so the inhaler's own header check refuses a stale checkpoint.
+
+Ctrl-C raises :class:`jaxdpi.runner.Interrupted` naming the group and its last
+checkpoint (the CLI prints one line and exits 130).
 
 Problems: ``microscale`` (agglomerate impacts, :class:`MicroscaleProblem`). Agglomerates
 are formed once per (layout, density, seed) with the base parameters and reused at
 every swept Hamaker constant / s_min / speed (common random numbers: the differences
-between points are the parameters', not the configurations').
+between points are the parameters', not the configurations'). ``inhaler``
+(:class:`InhalerProblem`): one coupled run per point, not batched.
 
 The collapse abscissa of the paper's Fig. 14, :func:`cohesive_acceleration`, is
 computed for each point from the force law itself.
 
-The run loop does no file I/O: :func:`run` takes a ``store`` (see
-:class:`jaxdpi.io.sweep_results.SweepFile`) that remembers finished points. The
-microscale problem writes nothing; an inhaler point is a whole ``jaxdpi inhaler`` run,
-so that problem writes its point's configuration and the run writes its folder.
+The run loop writes no files: :func:`run` takes a ``store`` (see
+:class:`jaxdpi.io.sweep_results.SweepFile`) that remembers finished points and owns the
+group checkpoints' paths (and removes them). The microscale problem writes only through
+the impact runner's checkpoint; an inhaler point is a whole ``jaxdpi inhaler`` run, so
+that problem writes its point's configuration and the run writes its folder.
 """
 
 from __future__ import annotations
@@ -304,7 +327,7 @@ class MicroscaleProblem:
     name = "microscale"
     axes = tuple(a for a in AXES if a != "ramp")
 
-    def __init__(self, cfg: dict, workdir=None):  # workdir unused: no files per point
+    def __init__(self, cfg: dict, workdir=None):  # workdir unused: checkpoints via the store
         from jaxdpi.dem import DEMParams
         from jaxdpi.metrics import check_cutoff
         from jaxdpi.scenarios.impact import ImpactSpec
@@ -461,8 +484,20 @@ class MicroscaleProblem:
                 self._formed[(spec, s)] = f.api_positions[k]
         return np.stack([self._formed[(spec, s)] for s in seeds])
 
-    def run_group(self, points, mesh=None, progress=False, label=None, names=None) -> list[dict]:
-        """Run points of one layout as one batched call; one result dict per point."""
+    def run_group(
+        self, points, mesh=None, progress=False, label=None, names=None, checkpoint=None
+    ) -> list[dict]:
+        """Run points of one layout as one batched call; one result dict per point.
+
+        ``checkpoint``: optional checkpoint header path of the group. The batch then runs
+        with a checkpoint after every stopping-rule check and, if the file exists,
+        resumes from it, bit for bit (:func:`jaxdpi.scenarios.impact.run_impact_members`;
+        a checkpoint of another batch, e.g. of a changed configuration, is refused with
+        a ValueError naming it). Formation is redone on resume: it is deterministic per
+        seed, and the checkpoint's digest of every member's start checks that it gave
+        the same agglomerates. The caller removes the checkpoint once the results are
+        stored."""
+        from jaxdpi.runner.resume import earlier_wall_s
         from jaxdpi.scenarios._batch import stack as stack_params
         from jaxdpi.scenarios.impact import (
             PAIR_SEED_OFFSET,
@@ -472,6 +507,7 @@ class MicroscaleProblem:
         )
 
         t0 = time.perf_counter()
+        earlier = 0.0 if checkpoint is None else (earlier_wall_s(checkpoint, "impact") or 0.0)
         specs = [self.spec(p) for p in points]
         imp = self.impact_for(specs[0], max(p["speed"] for p in points))
         by_spec: dict = {}  # one batched formation per spec for all the group's seeds
@@ -499,8 +535,9 @@ class MicroscaleProblem:
             progress=progress,
             label=label,
             mesh=mesh,
+            checkpoint=checkpoint,
         )
-        wall = (time.perf_counter() - t0) / len(points)
+        wall = (time.perf_counter() - t0 + earlier) / len(points)
         out = []
         for k, p in enumerate(points):
             out.append(
@@ -527,7 +564,8 @@ class InhalerProblem:
 
     Each point is one complete inhaler run in ``workdir/points/<name>/`` (checkpoint,
     results, figures; its configuration in ``points/<name>.toml``), run through the command's
-    own code, so an interrupted point resumes inside the run, from its last checkpoint.
+    own code, so an interrupted point resumes inside the run, from its last checkpoint
+    (removed by :meth:`stored` once the point is in the sweep's results file).
     Coupled runs are not batched yet: every point is a group of its own (a batch axis
     over coupled states with their host-side list rebuilds is future work).
 
@@ -616,10 +654,26 @@ class InhalerProblem:
             cfg["dose"]["density_api"],
         )
 
-    def run_group(self, points, mesh=None, progress=False, label=None, names=None) -> list[dict]:
+    def _folder(self, name) -> str:
+        import os
+
+        return os.path.join(os.fspath(self.workdir), "points", name)
+
+    def run_group(
+        self, points, mesh=None, progress=False, label=None, names=None, checkpoint=None
+    ) -> list[dict]:
+        """Run each point as a ``jaxdpi inhaler`` run in ``points/<name>/``.
+
+        ``checkpoint`` (the sweep's group checkpoint) is not used: a coupled run keeps
+        its own, ``points/<name>/checkpoint.json``, written by the inhaler command after
+        every output, and the point resumes from it with ``--resume``. The point's
+        configuration ``points/<name>.toml`` is rewritten whenever it differs from the
+        sweep's, so a checkpoint of a changed configuration is refused by the inhaler's
+        header check ("settings differ from the run in ...") instead of being resumed."""
         import argparse
         import json
         import os
+        from pathlib import Path
 
         from jaxdpi.cli import config as cli_config
         from jaxdpi.cli import inhaler as cli_inhaler
@@ -628,12 +682,12 @@ class InhalerProblem:
         out = []
         for k, p in enumerate(points):
             name = names[k] if names else f"point_{k}"
-            root = os.path.join(os.fspath(self.workdir), "points")
-            folder = os.path.join(root, name)
+            folder = self._folder(name)
+            root = os.path.dirname(folder)
             os.makedirs(root, exist_ok=True)
             cfg_path = os.path.join(root, f"{name}.toml")
             text = cli_config.to_toml(self.config(p), cli_inhaler.schema(), comments=False)
-            if not os.path.exists(cfg_path):
+            if not os.path.exists(cfg_path) or Path(cfg_path).read_text() != text:
                 atomic_write_text(cfg_path, text)
             resume = os.path.exists(os.path.join(folder, cli_inhaler.CHECKPOINT))
             t0 = time.perf_counter()
@@ -669,6 +723,17 @@ class InhalerProblem:
             )
         return out
 
+    def stored(self, names) -> None:
+        """The points' results are in the sweep file: remove their runs' checkpoints
+        (the rest of each run folder stays: inhaler.h5, figures, summary.json)."""
+        import os
+
+        from jaxdpi.cli import inhaler as cli_inhaler
+        from jaxdpi.io.checkpoint import remove
+
+        for name in names:
+            remove(os.path.join(self._folder(name), cli_inhaler.CHECKPOINT))
+
 
 def _short(point) -> str:
     return ", ".join(
@@ -677,26 +742,6 @@ def _short(point) -> str:
 
 
 PROBLEMS = {"microscale": MicroscaleProblem, "inhaler": InhalerProblem}
-
-# per-point result fields: name -> (unit, meaning); size_fraction is (K,) per point
-RESULT_FIELDS = {
-    "df": ("", "dispersion fraction (primaries)"),
-    "fpf": ("", "fine particle fraction (primaries)"),
-    "size_fraction": ("", "fraction of API released in clusters of k = 1..K API"),
-    "settled": ("", "stopping rule met (else max_time reached)"),
-    "t_end": ("s", "simulated time at the end"),
-    "steps": ("", "DEM steps"),
-    "n_sim": ("", "simulated API per carrier"),
-    "factor_used": ("", "coarsening factor N used"),
-    "n_api": ("", "API primaries per carrier"),
-    "dt": ("s", "DEM time step"),
-    "cohesive_acceleration": ("m/s^2", "max carrier-API cohesive force per API mass"),
-    "wall_time_s": ("s", "wall time of the point's group / points in it (compile included)"),
-    "df_dose": ("", "inhaler: DF of the whole dose, inside and out"),
-    "fpf_dose": ("", "inhaler: FPF of the whole dose"),
-    "carrier_exited_fraction": ("", "inhaler: fraction of carriers that left"),
-    "api_exited_fraction": ("", "inhaler: fraction of API primaries that left"),
-}
 
 
 @dataclasses.dataclass
@@ -742,17 +787,28 @@ def plan(cfg: dict, workdir=None) -> Plan:
 
 
 def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None) -> dict:
-    """Run (or resume) a sweep; ``store`` keeps finished points.
+    """Run (or resume) a sweep; ``store`` keeps finished points and group checkpoints.
 
     ``store`` has ``finished() -> set of point names`` and ``write_points(names,
-    points, results)`` (atomic). Points already finished are skipped; the rest run
-    group by group (one batched call each, sharded over ``mesh``).
+    points, results, group=k)`` (atomic; then it removes group ``k``'s checkpoint), and
+    optionally ``checkpoint(k) -> path`` and ``drop_checkpoint(k)``
+    (:class:`jaxdpi.io.sweep_results.SweepFile` has all four). Points already finished
+    are skipped; the rest run group by group (one batched call each, sharded over
+    ``mesh``). With ``checkpoint``, a group resumes from its checkpoint where an
+    interrupted run left it (bit for bit: see :meth:`MicroscaleProblem.run_group`).
 
     Returns:
         {'ran': [point names], 'skipped': [point names], 'groups': int, 'wall_time_s'}.
+
+    Raises:
+        jaxdpi.runner.Interrupted: Ctrl-C; the finished groups and the running group's
+            last checkpoint are kept, and the same call resumes.
     """
+    import os
+
     p = plan(cfg, workdir=workdir)
     done = store.finished()
+    has_checkpoints = hasattr(store, "checkpoint")
     ran, skipped = [], []
     t0 = time.perf_counter()
     k = 0
@@ -762,8 +818,15 @@ def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None) -> 
             skipped += [p.names[i] for i in idx if p.names[i] in done]
             tag = f"[group {k + 1}/{len(p.groups)}]"
             if not todo:
+                if has_checkpoints:  # left by a run stopped between storing and removing
+                    store.drop_checkpoint(k)
+                if hasattr(p.problem, "stored"):
+                    p.problem.stored([p.names[i] for i in idx])
                 log(f"{tag} {len(idx)} points finished earlier, skipped")
                 continue
+            ck = store.checkpoint(k) if has_checkpoints else None
+            if ck is not None and os.path.exists(ck):
+                log(f"{tag} resuming inside the group from {ck}")
             tg = time.perf_counter()
             results = p.problem.run_group(
                 [p.points[i] for i in todo],
@@ -771,18 +834,25 @@ def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None) -> 
                 progress=progress,
                 label=tag,
                 names=[p.names[i] for i in todo],
+                checkpoint=ck,
             )
-            store.write_points([p.names[i] for i in todo], [p.points[i] for i in todo], results)
-            ran += [p.names[i] for i in todo]
+            names = [p.names[i] for i in todo]
+            store.write_points(names, [p.points[i] for i in todo], results, group=k)
+            if hasattr(p.problem, "stored"):
+                p.problem.stored(names)
+            ran += names
             what = p.problem.describe(key) if hasattr(p.problem, "describe") else str(key)
             log(f"{tag} {len(todo)} points ({what}) done in {time.perf_counter() - tg:.1f} s")
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as inner:
         from jaxdpi.runner import Interrupted
 
-        exc = Interrupted("sweep", k, len(p.groups), k)
+        # ``inner`` is the runner's Interrupted (chunks run, last checkpoint) when Ctrl-C
+        # came inside the group's impacts, a bare KeyboardInterrupt elsewhere (formation)
+        where = inner.detail if isinstance(inner, Interrupted) else "interrupted"
+        exc = Interrupted("sweep", k, len(p.groups), k)  # the sweep's chunks are groups
         exc.detail = (
-            f"interrupted in group {k + 1}/{len(p.groups)}; {len(store.finished())} finished "
-            "points are saved, rerun the same command to resume"
+            f"group {k + 1}/{len(p.groups)}: {where}; {len(store.finished())} finished "
+            "points are saved"
         )
         raise exc from None
     return {

@@ -1,5 +1,6 @@
-"""Self-describing HDF5 (issue 10): units and axes on every dataset, provenance, the
-stored order of gas arrays, physical time in the particle XDMF, atomic file writes.
+"""Self-describing HDF5 (issue 10): units and axes on every dataset (microscale, sweep,
+gas, inhaler files), provenance, the stored order of gas arrays, physical time in the
+particle XDMF, atomic file writes.
 
 The microscale path is driven through :func:`jaxdpi.scenarios.microscale.run_sweep` with
 formation and impacts replaced by stand-ins: what is under test is what the sweep writes,
@@ -138,6 +139,72 @@ def test_unknown_point_dataset_is_refused(tmp_path):
         f.write_point("p", {"dff": np.zeros((1, 1))}, {})
     with pytest.raises(ValueError, match="axes"):
         f.write_point("p", {"df": np.zeros(3)}, {})  # (seed, speed) named, 1-D given
+    assert f.finished() == set()
+
+
+# ------------------------------------------------------------------ sweep.h5
+def fake_members(spec, imp, members, speeds, params, **kw):
+    b = len(members)
+    z = np.zeros(b)
+    return ImpactResult(
+        df=z + 0.5,
+        fpf=z + 0.25,
+        size_fraction=np.full((b, 4), 0.25),
+        n_clusters=np.ones(b, int),
+        settled=np.ones(b, bool),
+        t_settled=z + 2e-5,
+        t_end=z + 3e-5,
+        steps=np.full(b, 100),
+        seed=np.arange(b),
+        speed=np.asarray(speeds),
+    )
+
+
+def test_sweep_results_describe_every_dataset(tmp_path, monkeypatch):
+    """The built-in `jaxdpi sweep` (4 Hamaker constants x 2 speeds x 2 seeds) through
+    :func:`jaxdpi.sweep.run`, formation and impacts replaced by stand-ins."""
+    from jaxdpi import sweep
+    from jaxdpi.cli import config
+    from jaxdpi.cli.sweep import resolve_config, schema
+    from jaxdpi.io.sweep_results import SweepFile, read_sweep
+    from jaxdpi.scenarios import agglomerate, impact
+
+    cfg = resolve_config(None)  # before the stand-ins: the schema reads formation's defaults
+    text = config.to_toml(cfg, schema(), comments=False)
+    monkeypatch.setattr(agglomerate, "form_agglomerates", fake_form)
+    monkeypatch.setattr(impact, "run_impact_members", fake_members)
+    plan = sweep.plan(cfg)
+    path = tmp_path / "sweep.h5"
+    store = SweepFile(path, text, "microscale", plan.points, plan.swept)
+    sweep.run(cfg, store, progress=False, log=lambda *a: None)
+    found = assert_described(path)
+    p = "points/p00000/"
+    assert found[p + "df"][1:] == ("1", [])
+    assert found[p + "size_fraction"] == ((4,), "1", ["cluster_size"])
+    assert found[p + "t_end"][1:] == ("s", [])
+    assert found[p + "dt"][1:] == ("s", [])
+    assert found[p + "cohesive_acceleration"][1:] == ("m/s^2", [])
+    assert found["axes/hamaker"] == ((4,), "J", ["hamaker"])
+    assert found["axes/speed"] == ((2,), "m/s", ["speed"])
+    assert found["axes/seed"] == ((2,), "1", ["seed"])
+    with h5py.File(path) as f:
+        assert_provenance(f.attrs)
+        assert tomllib.loads(f.attrs["config_toml"])["grid"]["seed"] == [0, 1]
+        units = json.loads(f["points"].attrs["attr_units"])
+        assert units["hamaker"] == "J" and units["speed"] == "m/s" and units["seed"] == "1"
+        assert f[p].attrs["hamaker"] == 1e-20 and f[p + "df"].attrs["meaning"]
+    data = read_sweep(path)  # the reader works as before
+    assert len(data["points"]) == 16 and data["results"][0]["size_fraction"].shape == (4,)
+
+
+def test_sweep_result_without_units_is_refused(tmp_path):
+    from jaxdpi.io.sweep_results import SweepFile
+
+    f = SweepFile(tmp_path / "sweep.h5", "a = 1\n", "toy", [{"hamaker": 1e-19}])
+    with pytest.raises(ValueError, match="'dff' has no units"):
+        f.write_points(["p00000"], [{"hamaker": 1e-19}], [{"df": 0.5, "dff": 0.5}])
+    with pytest.raises(ValueError, match="axes"):  # (cluster_size,) named, a scalar given
+        f.write_points(["p00000"], [{"hamaker": 1e-19}], [{"size_fraction": 0.5}])
     assert f.finished() == set()
 
 

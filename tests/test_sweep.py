@@ -14,6 +14,7 @@ from jaxdpi import sweep
 from jaxdpi.cli.main import main as cli
 from jaxdpi.dem import DEMParams
 from jaxdpi.io.sweep_results import SweepFile, read_sweep
+from jaxdpi.runner import Interrupted
 
 TINY_IMPACT = {
     "min_after_contact": 10e-6,
@@ -146,6 +147,7 @@ class _Toy:
     """A problem with instant closed-form results, to test the run loop and the file."""
 
     calls: list = []
+    checkpoints: list = []
 
     def __init__(self, cfg, workdir=None):
         self.fail_after = cfg["sweep"].get("_fail_after")
@@ -159,8 +161,12 @@ class _Toy:
     def layout_key(self, p):
         return ("toy", p["factor"])
 
-    def run_group(self, points, mesh=None, progress=False, label=None, names=None):
+    def run_group(self, points, mesh=None, progress=False, label=None, names=None, checkpoint=None):
+        from jaxdpi.io import checkpoint as ckpt
+
         _Toy.calls.append(len(points))
+        _Toy.checkpoints.append(checkpoint)
+        ckpt.save(checkpoint, {"x": np.zeros(1)}, kind="toy", settings={})  # some progress
         if self.fail_after is not None and len(_Toy.calls) > self.fail_after:
             raise KeyboardInterrupt
         return [
@@ -173,7 +179,9 @@ class _Toy:
         ]
 
 
-def test_an_interrupted_sweep_resumes_point_by_point(tmp_path, monkeypatch):
+def test_an_interrupted_sweep_skips_stored_groups_and_keeps_the_running_checkpoint(
+    tmp_path, monkeypatch
+):
     monkeypatch.setitem(sweep.PROBLEMS, "toy", _Toy)
     cfg = {
         "sweep": {"problem": "toy", "_fail_after": 1},
@@ -181,14 +189,21 @@ def test_an_interrupted_sweep_resumes_point_by_point(tmp_path, monkeypatch):
         "list": {},
     }
     store = SweepFile(tmp_path / "sweep.h5", "toy-config", "toy", sweep.plan(cfg).points)
-    _Toy.calls = []
-    with pytest.raises(KeyboardInterrupt):
+    ck = tmp_path / "checkpoints"
+    _Toy.calls, _Toy.checkpoints = [], []
+    with pytest.raises(Interrupted) as exc:
         sweep.run(cfg, store, progress=False, log=lambda m: None)
+    assert exc.value.detail == "group 2/3: interrupted; 2 finished points are saved"
     assert len(store.finished()) == 2  # the first group (factor 1) only
+    # each group has its own checkpoint; the stored group's is removed, the running one's kept
+    assert _Toy.checkpoints == [ck / "group_001.json", ck / "group_002.json"]
+    assert sorted(p.name for p in ck.glob("*.json")) == ["group_002.json"]
     cfg["sweep"]["_fail_after"] = None
-    _Toy.calls = []
+    _Toy.calls, _Toy.checkpoints = [], []
     info = sweep.run(cfg, store, progress=False, log=lambda m: None)
     assert _Toy.calls == [2, 2] and len(info["skipped"]) == 2 and len(info["ran"]) == 4
+    assert _Toy.checkpoints == [ck / "group_002.json", ck / "group_003.json"]
+    assert not ck.exists()  # every group is stored: no checkpoint left
     data = read_sweep(tmp_path / "sweep.h5")
     assert len(data["points"]) == 6
     for p, r in zip(data["points"], data["results"], strict=True):
@@ -398,6 +413,18 @@ def test_inhaler_points_run_through_the_inhaler_command_and_resume_inside(tmp_pa
     assert (tmp_path / "points" / f"{names[0]}.toml").exists()
     p.problem.run_group(p.points[:1], names=names[:1])
     assert calls[-1].resume is True and calls[-1].out.endswith(names[0])
+    # a changed sweep rewrites the point's configuration, so that the inhaler's own
+    # header check refuses the stale checkpoint instead of resuming the old run
+    changed = _inhaler_cfg('[sweep]\nproblem = "inhaler"\n[grid]\nhamaker = [3e-20]\n')
+    q = sweep.plan(changed, workdir=tmp_path)
+    q.problem.run_group(q.points, names=names[:1])
+    assert "hamaker = 3e-20" in (tmp_path / "points" / f"{names[0]}.toml").read_text()
+    assert calls[-1].resume is True  # the checkpoint is there: the inhaler run checks it
+    # once the points are in sweep.h5, their runs' checkpoints go; the run folders stay
+    p.problem.stored(names)
+    for name in names:
+        assert not (tmp_path / "points" / name / cli_inhaler.CHECKPOINT).exists()
+        assert (tmp_path / "points" / name / "summary.json").exists()
 
 
 @pytest.mark.slow
@@ -416,3 +443,4 @@ def test_inhaler_sweep_of_two_tiny_runs(tmp_path, capsys):
     for r in data["results"]:
         assert 0 <= r["carrier_exited_fraction"] <= 1
     assert (out / "points" / "p00001" / "inhaler.h5").exists()
+    assert not (out / "points" / "p00001" / "checkpoint.json").exists()  # stored: removed

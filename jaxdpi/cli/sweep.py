@@ -4,10 +4,16 @@ s_min, impact speed, N, seed) on the microscale impact problem.
 The configuration (TOML) is checked against :func:`schema` before the output folder is
 created; ``--print-config`` prints every key with its unit and range;
 ``examples/sweep_hamaker.toml`` and ``examples/sweep_table6.toml`` are sweeps to start
-from. Results go to OUT/sweep.h5 (:mod:`jaxdpi.io.sweep_results`, resumable point by
-point), the seed-averaged table to OUT/summary.txt and stdout, and one figure per pair
+from. Results go to OUT/sweep.h5 (:mod:`jaxdpi.io.sweep_results`, written after every
+group), the seed-averaged table to OUT/summary.txt and stdout, and one figure per pair
 of swept axes to OUT/sweep_<a>_by_<b>.png (DF and FPF against axis a, one line per
 value of b).
+
+Resume: rerun the same command. Finished groups are skipped; the group that was running
+continues from its checkpoint (OUT/checkpoints/group_<k>.json, written after every
+stopping-rule check; inhaler points: OUT/points/<name>/checkpoint.json), bit for bit,
+and the checkpoint is removed once the group is in sweep.h5. Ctrl-C exits with status
+130 and one line naming the group and its last checkpoint.
 """
 
 from __future__ import annotations
@@ -104,7 +110,9 @@ def add_parser(subparsers):
         description=(
             "Run a grid or list of parameter points of the microscale impact problem. Points "
             "that share array shapes run as one compiled batched call, sharded over every "
-            "local device; results go to OUT/sweep.h5 (resumable point by point), a "
+            "local device; results go to OUT/sweep.h5 (rerun the same command to resume: "
+            "finished groups are skipped, the interrupted one continues from its checkpoint "
+            "in OUT/checkpoints/), a "
             "seed-averaged table to OUT/summary.txt and figures to OUT/sweep_*.png. The "
             "built-in sweep (4 Hamaker constants x 2 speeds x 2 seeds, N = 13) takes a few "
             "minutes on a 2-core CPU."
@@ -118,6 +126,7 @@ def add_parser(subparsers):
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
     p.add_argument("--no-plot", action="store_true", help="do not write figures")
+    p.set_defaults(_rerun_resumes=True)  # no --resume: the same command resumes (Ctrl-C hint)
     return p
 
 

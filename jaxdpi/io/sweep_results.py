@@ -1,22 +1,33 @@
 """HDF5 results of parameter sweeps (:mod:`jaxdpi.sweep`), atomic and resumable.
 
-Schema ``jaxdpi.sweep/1`` (one file, ``sweep.h5``)::
+Schema ``jaxdpi.sweep/2`` (one file, ``sweep.h5``). Every dataset has a ``units``
+attribute ("1": dimensionless, a count or a flag) and an ``axes`` attribute naming its
+dimensions, slowest first ("" for a scalar), written by :func:`jaxdpi.io.describe.dataset`::
 
-    /                 attrs: schema, problem, jaxdpi_version, jax_version, devices (the
+    /                 attrs: schema, problem, jaxdpi_version, jax_version, device
+                      ("<platform>/<kind>" of jax.devices()[0]), devices (JSON list of the
                       device kinds the batch was sharded over), created (UTC ISO),
                       config_toml (the whole resolved configuration), config_hash,
                       swept (JSON list of the axes that vary)
-    /axes/<axis>      the values the axis takes over the sweep (sorted unique), attrs
-                      units, help
+    /axes/<axis>      (<axis>,)  the values the axis takes over the sweep (sorted unique),
+                      units as :data:`jaxdpi.sweep.AXES`; attrs help
+    /points/          attrs attr_units: JSON {axis: units} of the point attributes
     /points/<name>/   one group per finished point, name p00000, p00001, ... in the
                       order of :func:`jaxdpi.sweep.expand_points`; attrs: every axis
-                      value (SI units as in /axes), label (list sweeps), finished = 1
-        <field>       one dataset per :data:`jaxdpi.sweep.RESULT_FIELDS` entry (scalars;
-                      size_fraction (K,)), attrs units, meaning
+                      value (SI, units in /points attr_units), label (list sweeps),
+                      finished = 1
+        <field>       one dataset per result (:data:`RESULT_FIELDS`, attrs units, axes,
+                      meaning): scalars (axes ""), size_fraction (cluster_size,)
 
 Every group of points is added in one atomic write (:func:`jaxdpi.io.atomic.atomic_h5`):
 an interrupted sweep leaves the file as it was after the last finished group, and the
-rerun skips the points it holds. A file of another configuration is refused.
+rerun skips the points it holds. A file of another configuration or schema is refused.
+
+Inside a group, the run resumes from the group's checkpoint (:meth:`SweepFile.checkpoint`,
+``checkpoints/group_<k>.json`` beside the file, the runner's format,
+:mod:`jaxdpi.io.checkpoint`); :meth:`SweepFile.write_points` removes it once the group's
+points are in the file. ``jaxdpi.sweep/1`` files (units "" for dimensionless, no axes)
+are still read by :func:`read_sweep`.
 """
 
 from __future__ import annotations
@@ -29,13 +40,58 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from jaxdpi.io import checkpoint as _checkpoint
 from jaxdpi.io.atomic import atomic_h5, refuse_other_run
+from jaxdpi.io.describe import dataset, provenance
 
-SCHEMA = "jaxdpi.sweep/1"
+SCHEMA = "jaxdpi.sweep/2"
+READABLE = ("jaxdpi.sweep/1", SCHEMA)
+
+# per-point result datasets: name -> (units, axes, meaning). A name not listed is
+# refused, so no dataset reaches the file without its units.
+RESULT_FIELDS = {
+    "df": ("1", "", "dispersion fraction (primaries)"),
+    "fpf": ("1", "", "fine particle fraction (primaries)"),
+    "size_fraction": ("1", "cluster_size", "fraction of API released in clusters of k = 1..K API"),
+    "settled": ("1", "", "stopping rule met (else max_time reached)"),
+    "t_end": ("s", "", "simulated time at the end"),
+    "steps": ("1", "", "DEM steps"),
+    "n_sim": ("1", "", "simulated API per carrier"),
+    "factor_used": ("1", "", "coarsening factor N used"),
+    "n_api": ("1", "", "API primaries per carrier"),
+    "dt": ("s", "", "DEM time step"),
+    "cohesive_acceleration": ("m/s^2", "", "max carrier-API cohesive force per API mass"),
+    "wall_time_s": (
+        "s",
+        "",
+        "wall time of the point's group / points in it (compile included; a resumed group "
+        "adds its impacts' time in earlier sessions)",
+    ),
+    "df_dose": ("1", "", "inhaler: DF of the whole dose, inside and out"),
+    "fpf_dose": ("1", "", "inhaler: FPF of the whole dose"),
+    "carrier_exited_fraction": ("1", "", "inhaler: fraction of carriers that left"),
+    "api_exited_fraction": ("1", "", "inhaler: fraction of API primaries that left"),
+}
 
 
 def config_hash(config_toml: str) -> str:
     return hashlib.sha256(config_toml.encode()).hexdigest()
+
+
+def _axis_units(axis) -> str:
+    return axis.unit or "1"  # AXES writes "" for counts (the CLI's convention)
+
+
+def _result(group, name, value):
+    if name not in RESULT_FIELDS:
+        raise ValueError(
+            f"sweep result {name!r} has no units: add it to "
+            f"jaxdpi.io.sweep_results.RESULT_FIELDS (known: {', '.join(RESULT_FIELDS)})"
+        )
+    units, axes, meaning = RESULT_FIELDS[name]
+    d = dataset(group, name, value, units, axes)
+    d.attrs["meaning"] = meaning
+    return d
 
 
 class SweepFile:
@@ -44,7 +100,6 @@ class SweepFile:
     def __init__(self, path, config_toml: str, problem: str, points=None, swept=()):
         import jax
 
-        from jaxdpi import __version__
         from jaxdpi.sweep import AXES
 
         self.path = Path(path)
@@ -55,8 +110,8 @@ class SweepFile:
         def header(f):
             f.attrs["schema"] = SCHEMA
             f.attrs["problem"] = problem
-            f.attrs["jaxdpi_version"] = __version__
-            f.attrs["jax_version"] = jax.__version__
+            for key, value in provenance().items():
+                f.attrs[key] = value
             f.attrs["devices"] = json.dumps(sorted({d.device_kind for d in jax.devices()}))
             f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
             f.attrs["config_toml"] = config_toml
@@ -65,10 +120,11 @@ class SweepFile:
             g = f.create_group("axes")
             for name, axis in AXES.items():
                 if points and name in points[0]:
-                    d = g.create_dataset(name, data=np.unique([p[name] for p in points]))
-                    d.attrs["units"] = axis.unit
+                    values = np.unique([p[name] for p in points])
+                    d = dataset(g, name, values, _axis_units(axis), name)
                     d.attrs["help"] = axis.help
-            f.create_group("points")
+            pts = f.create_group("points")
+            pts.attrs["attr_units"] = json.dumps({n: _axis_units(a) for n, a in AXES.items()})
 
         atomic_h5(self.path, header, copy=False)
 
@@ -77,9 +133,26 @@ class SweepFile:
         with h5py.File(self.path, "r") as f:
             return {k for k, g in f["points"].items() if g.attrs.get("finished", 0) == 1}
 
-    def write_points(self, names, points, results) -> None:
-        """Add finished points (one atomic write for all of them)."""
-        from jaxdpi.sweep import RESULT_FIELDS
+    def checkpoint(self, group: int) -> Path:
+        """The checkpoint header of group ``group`` (0-based) of this sweep."""
+        return self.path.parent / "checkpoints" / f"group_{group + 1:03d}.json"
+
+    def drop_checkpoint(self, group: int) -> None:
+        """Remove group ``group``'s checkpoint (and the folder once empty); none is fine."""
+        path = self.checkpoint(group)
+        _checkpoint.remove(path)
+        try:
+            path.parent.rmdir()
+        except OSError:  # absent, or other groups' checkpoints are still there
+            pass
+
+    def write_points(self, names, points, results, group: int | None = None) -> None:
+        """Add finished points (one atomic write for all of them); then, if ``group`` is
+        given, remove that group's checkpoint (its results are in the file now).
+
+        Raises:
+            ValueError for a result without units (nothing is written).
+        """
 
         def write(f):
             pts = f["points"]
@@ -90,13 +163,12 @@ class SweepFile:
                 for k, v in point.items():
                     g.attrs[k] = v
                 for k, v in result.items():
-                    d = g.create_dataset(k, data=np.asarray(v))
-                    unit, meaning = RESULT_FIELDS.get(k, ("", ""))
-                    d.attrs["units"] = unit
-                    d.attrs["meaning"] = meaning
+                    _result(g, k, v)
                 g.attrs["finished"] = 1
 
         atomic_h5(self.path, write)
+        if group is not None:
+            self.drop_checkpoint(group)
 
 
 def read_sweep(path) -> dict:
@@ -104,7 +176,7 @@ def read_sweep(path) -> dict:
     for the finished points of a sweep file, in point-name order."""
     out = {"points": [], "results": [], "names": []}
     with h5py.File(path, "r") as f:
-        if f.attrs.get("schema") != SCHEMA:
+        if f.attrs.get("schema") not in READABLE:
             raise ValueError(f"{path} is not a {SCHEMA} file")
         out["attrs"] = {k: f.attrs[k] for k in f.attrs}
         for name in sorted(f["points"]):
