@@ -90,12 +90,30 @@ def test_hertz_coefficients_match_formulas():
     np.testing.assert_allclose(c.gamma_n, -2 * np.sqrt(5 / 6) * beta * np.sqrt(sn * m), rtol=1e-14)
 
 
-def test_contact_onset_gradients_are_finite():
-    """d/d(delta) of the coefficients stays finite at and below contact onset."""
+def test_contact_onset_gradients_match_finite_differences():
+    """d/d(delta) of the coefficients: 0 at and below contact onset, the central finite
+    difference inside contact.
+
+    For delta <= 0 every coefficient is identically 0, so the derivative there is 0 (at
+    delta = 0 exactly that is the one-sided derivative from the no-contact side: from
+    the contact side gamma ~ delta^(1/4) has an infinite slope, and a plain sqrt would
+    give nan). Inside contact the terms are powers delta^p (p = 1/4, 1/2, 3/2), all with
+    positive derivatives (no cancellation); with h = 1e-3 delta the central difference's
+    truncation error is at most (p-1)(p-2) h^2 / (6 delta^2) = 2.2e-7 relative (p = 1/4)
+    and its round-off ~ 1e-16 delta / h = 1e-13, hence rtol 1e-6.
+    """
 
     def kn_force(delta):
         c = hertz_coefficients(delta, 5e8, 2e8, 1e-6, 1e-13, -0.05)
         return jnp.sum(c.k_n * delta + c.gamma_n + c.k_t)
 
-    g = jax.grad(kn_force)(jnp.array([-1e-9, 0.0]))
-    assert np.all(np.isfinite(np.asarray(g)))
+    delta = jnp.array([-1e-9, 0.0, 1e-10, 1e-9])
+    g = np.asarray(jax.grad(kn_force)(delta))
+    assert np.all(g[:2] == 0.0)
+    below = -1e-9 + 1e-10 * jnp.array([1.0, -1.0])  # both sides still out of contact
+    assert float(kn_force(below[:1]) - kn_force(below[1:])) == 0.0
+    for k in (2, 3):
+        d, h = float(delta[k]), 1e-3 * float(delta[k])
+        fd = (kn_force(jnp.array([d + h])) - kn_force(jnp.array([d - h]))) / (2 * h)
+        assert g[k] > 0
+        assert g[k] == pytest.approx(float(fd), rel=1e-6)

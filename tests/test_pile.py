@@ -232,8 +232,29 @@ def test_formed_pile_of_eight_settles_in_the_tube():
     assert dataclasses.asdict(p.dose) == dataclasses.asdict(dose)
 
 
-def test_fig7_writes_a_picture(tmp_path):
-    from jaxdpi.plot_pile import fig7
+def _circles_drawn(ax, colour):
+    """(centres (K, 2), radii (K,)) of the circles in ``ax``'s collections of one colour,
+    read back from the drawn paths (data units)."""
+    from matplotlib.colors import to_rgba
+
+    centres, radii = [], []
+    for coll in ax.collections:
+        if not np.allclose(coll.get_facecolor()[0][:3], to_rgba(colour)[:3]):
+            continue
+        for path in coll.get_paths():
+            lo, hi = path.vertices.min(0), path.vertices.max(0)
+            centres.append((lo + hi) / 2)
+            radii.append((hi - lo) / 2)
+    return np.asarray(centres).reshape(-1, 2), np.asarray(radii).reshape(-1, 2)
+
+
+def test_fig7_draws_every_sphere_where_it_is(tmp_path, monkeypatch):
+    """Each panel of fig7 draws one circle per particle at its projected centre with its
+    true radius (mm), carriers and API in their colours, and names the counts."""
+    import matplotlib.pyplot as plt
+
+    from jaxdpi import plot_pile
+    from jaxdpi.plot_pile import API_COLOUR, CARRIER_COLOUR, fig7
 
     full = DoseSpec(n_carriers=6, api_per_carrier=N_API)
     piles = {
@@ -242,8 +263,29 @@ def test_fig7_writes_a_picture(tmp_path):
             DoseSpec(n_carriers=16, api_per_carrier=N_API, method="parcel", factor=8)
         ),
     }
+    figures, close = [], plt.close
+    monkeypatch.setattr(plot_pile.plt, "close", lambda fig: figures.append(fig))
     out = fig7(piles, tmp_path / "fig7.png")
     assert out.exists() and out.stat().st_size > 5000
+    (fig,) = figures
+    axes = np.asarray(fig.axes[: 2 * len(piles)]).reshape(2, len(piles))
+    try:
+        for c, pile in enumerate(piles.values()):
+            p = pile.particles
+            x, r, sp = (np.asarray(a) for a in (p.x, p.radius, p.species))
+            assert f"({(sp == 0).sum()} carriers, {(sp == 1).sum()} API)" in axes[0, c].get_title()
+            for row, cols in ((0, [0, 2]), (1, [0, 1])):
+                for species, colour in ((0, CARRIER_COLOUR), (1, API_COLOUR)):
+                    centres, radii = _circles_drawn(axes[row, c], colour)
+                    want = x[sp == species][:, cols] * 1e3
+                    # drawn in painter's order: compare as sets, sorted the same way
+                    key_d, key_w = np.lexsort(centres.T[::-1]), np.lexsort(want.T[::-1])
+                    np.testing.assert_allclose(centres[key_d], want[key_w], rtol=0, atol=1e-9)
+                    np.testing.assert_allclose(
+                        radii[key_d], np.c_[r, r][sp == species][key_w] * 1e3, rtol=1e-6
+                    )
+    finally:
+        close(fig)
 
 
 def test_fitted_cone_and_the_section6_cone_capacity():

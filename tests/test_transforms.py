@@ -48,8 +48,16 @@ def test_grad_of_rebound_speed_wrt_hamaker_matches_finite_differences():
     assert not bool(roll(sim.params, st).overflow)
 
 
-def test_grad_finite_at_contact_onset():
-    """Gradient wrt the approach speed of a run that ends right as contact starts."""
+def test_grad_at_contact_onset_is_the_one_sided_derivative():
+    """Gradient wrt the approach speed v0 of a run that ends right as contact starts.
+
+    With a 1 nm gap, dt = 1 ns and v0 = 0.5 m/s the second step ends exactly at contact
+    (delta = 0): for v0 <= 0.5 the flight is ballistic, z = z0 - 3 v0 dt, while for
+    v0 > 0.5 the contact force (its damping ~ delta^(1/4)) bends z. The gradient must be
+    the finite one-sided derivative -3 dt, equal to the finite difference from below
+    (round-off ~ 1e-16 z / h ~ 1e-18 m/(m/s) against 3e-9: rtol 1e-6); the difference
+    from above must differ, or the case would not sit on the contact onset.
+    """
     from jaxdpi.dem.integrate import verlet_step
 
     sim, st = sphere_on_wall(0.5, params=no_gravity_params(hamaker=0.0), gap=1e-9, dt=1e-9)
@@ -60,8 +68,14 @@ def test_grad_finite_at_contact_onset():
             s = verlet_step(sim.params, sim.config, sim.walls, s, sim.dt)
         return s.particles.x[0, 2]
 
-    g = jax.grad(z_final)(0.5)
-    assert np.isfinite(float(g))
+    g = float(jax.grad(z_final)(0.5))
+    assert g == pytest.approx(-3 * sim.dt, rel=1e-12)
+    z = jax.jit(z_final)
+    h = 1e-4
+    below = (float(z(0.5)) - float(z(0.5 - h))) / h
+    above = (float(z(0.5 + h)) - float(z(0.5))) / h
+    assert below == pytest.approx(g, rel=1e-6)
+    assert above > 0.9 * g  # contact pushes back: z falls by less than ballistically
 
 
 def test_new_parameter_values_do_not_recompile():

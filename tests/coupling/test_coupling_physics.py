@@ -49,13 +49,28 @@ def test_wen_yu_matches_its_formula():
     np.testing.assert_allclose(np.asarray(beta)[:, None] * u, f_expected, rtol=1e-12)
 
 
-def test_drag_gradient_finite_at_zero_slip():
-    g = jax.grad(
-        lambda v: drag.drag_coefficient(
+def test_drag_gradient_matches_finite_differences_at_and_off_zero_slip():
+    """d beta / d u_rel: at zero slip beta depends on |u| only, so the central difference
+    along each axis is exactly 0 and so must the gradient be (a plain norm gives nan).
+    Off zero slip the central difference with h = 1e-5 m/s (|u| = 0.37 m/s) has a
+    truncation error ~ (h/|u|)^2 ~ 1e-9 and a round-off ~ 1e-16 / h ~ 1e-11 relative,
+    hence rtol 1e-7."""
+
+    def beta(v):
+        return drag.drag_coefficient(
             "wen_yu", jnp.asarray([5e-6]), jnp.asarray([1.0]), v[None], RHO_AIR, NU_AIR
         )[0]
-    )(jnp.zeros(3))
-    assert np.all(np.isfinite(np.asarray(g)))
+
+    def central(u, h):
+        return np.array([(beta(u + h * e) - beta(u - h * e)) / (2 * h) for e in jnp.eye(3)])
+
+    g0 = np.asarray(jax.grad(beta)(jnp.zeros(3)))
+    np.testing.assert_array_equal(g0, central(jnp.zeros(3), 1e-5))
+    assert np.all(g0 == 0.0)
+    u = jnp.array([0.3, -0.1, 0.2])
+    g = np.asarray(jax.grad(beta)(u))
+    assert np.all(g * np.asarray(u) > 0)  # faster slip, larger beta (inertial term)
+    np.testing.assert_allclose(g, central(u, 1e-5), rtol=1e-7)
 
 
 # --- interpolation and mapping ---------------------------------------------
