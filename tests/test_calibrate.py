@@ -107,10 +107,14 @@ def test_forward_derivative_matches_central_finite_differences(batch):
         assert np.mean(s.member_grads) == pytest.approx(s.grad, rel=1e-12)
 
 
-def test_new_hamaker_and_width_do_not_change_the_batch_but_the_value(batch):
+def test_new_hamaker_and_width_do_not_recompile_but_change_the_value(batch):
+    """The same batch serves new A and widths: one compiled program (its cache does not
+    grow after the first call), and the values move the way the physics says."""
     a = cal.batch_surrogate(batch, math.log(1e-20), N_STEPS, width=WIDTH)
+    compiled = cal._value_jvp._cache_size()
     b = cal.batch_surrogate(batch, math.log(1e-18), N_STEPS, width=WIDTH)
     c = cal.batch_surrogate(batch, math.log(1e-18), N_STEPS, width=3 * WIDTH)
+    assert cal._value_jvp._cache_size() == compiled
     assert a.value > b.value  # weak cohesion releases more fines
     assert c.value != b.value
 
