@@ -40,11 +40,12 @@ def main(argv=None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
 
-    from jaxdpi import plot_sweep, sweep
+    from jaxdpi import sweep
     from jaxdpi.cli import config
     from jaxdpi.cli.sweep import resolve_config, schema
     from jaxdpi.io.hdf5_results import check_writable
     from jaxdpi.io.sweep_results import SweepFile, read_sweep
+    from jaxdpi.plot.sweep import collapse_figure
     from jaxdpi.runner.shard import local_mesh
 
     t0 = time.perf_counter()
@@ -69,7 +70,7 @@ def main(argv=None) -> int:
         )
         for g, by_a in curves.items()
     }
-    fig = plot_sweep.collapse_figure(
+    fig = collapse_figure(
         fig_groups,
         out / "fig14_collapse.png",
         title="Microscale wall impacts, Table 6 groups (mean over 2 seeds x 2 speeds)",

@@ -169,7 +169,7 @@ def compare(runs, fields, params):
 
 
 def figure(runs, fields, params, path):
-    from jaxdpi._mpl import use_file_backend
+    from jaxdpi.plot._mpl import use_file_backend
 
     use_file_backend()
     import matplotlib.pyplot as plt

@@ -271,12 +271,12 @@ def test_atomic_write_file_keeps_suffix_and_old_file_on_failure(tmp_path):
 
 
 def test_figure_written_atomically_as_png(tmp_path):
-    from jaxdpi._mpl import use_file_backend
+    from jaxdpi.plot._mpl import use_file_backend
 
     use_file_backend()
     import matplotlib.pyplot as plt
 
-    from jaxdpi.plot_inhaler import _save
+    from jaxdpi.plot.inhaler import _save
 
     fig, ax = plt.subplots()
     ax.plot([0, 1])

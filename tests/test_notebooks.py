@@ -156,8 +156,8 @@ def test_figure_modules_keep_a_backend_the_caller_chose(mplbackend, monkeypatch)
         monkeypatch.setenv("MPLBACKEND", mplbackend)
     monkeypatch.setenv("PYTHONPATH", str(REPO))
     code = (
-        "import matplotlib, jaxdpi.plot, jaxdpi.plot_pile\n"
-        "from jaxdpi.plot_inhaler import _plt\n"
+        "import matplotlib, jaxdpi.plot.microscale, jaxdpi.plot.pile\n"
+        "from jaxdpi.plot.inhaler import _plt\n"
         "_plt()\n"
         "print(matplotlib.get_backend().lower())\n"
     )

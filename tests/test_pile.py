@@ -233,7 +233,7 @@ def test_formed_pile_of_eight_settles_in_the_tube():
 
 
 def test_fig7_writes_a_picture(tmp_path):
-    from jaxdpi.plot_pile import fig7
+    from jaxdpi.plot.pile import fig7
 
     full = DoseSpec(n_carriers=6, api_per_carrier=N_API)
     piles = {

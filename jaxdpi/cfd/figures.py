@@ -14,7 +14,7 @@ def midplane_speed(params, state, path, title=None, points=None):
     drawn as green dots (projected onto x–z; the paper's carriers). Written atomically
     to ``path`` (PNG).
     """
-    from jaxdpi._mpl import use_file_backend
+    from jaxdpi.plot._mpl import use_file_backend
 
     use_file_backend()
     import matplotlib.pyplot as plt

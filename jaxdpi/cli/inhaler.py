@@ -166,7 +166,7 @@ def compare(run_dirs, out) -> int:
     import tomllib
 
     from jaxdpi.io import inhaler_results
-    from jaxdpi.plot_inhaler import comparison_figure
+    from jaxdpi.plot.inhaler import comparison_figure
 
     labels, summaries = [], []
     for d in run_dirs:
@@ -442,7 +442,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
             lambda q: (q.v, q.omega), particles, (0 * particles.v, 0 * particles.omega)
         )
         _save_pile(pile_path, pile)
-        from jaxdpi.plot_pile import fig7
+        from jaxdpi.plot.pile import fig7
 
         fig7({f"{dose.method}, N = {dose.factor}": pile}, os.path.join(args.out, "fig7_pile.png"))
     dem_dt = cfg["coupling"]["dem_dt"] or advise(particles, dem_params, 1.0)["recommended_dt"]
@@ -657,7 +657,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
         os.path.join(args.out, "summary.json"),
         json.dumps(_json_safe(summary), indent=2, allow_nan=False),
     )
-    from jaxdpi.plot_inhaler import exit_figure
+    from jaxdpi.plot.inhaler import exit_figure
 
     results = inhaler_results.read_results(os.path.join(args.out, "inhaler.h5"))
     cone_x = geom.pile_cone().axis_x

@@ -192,9 +192,9 @@ def main(args) -> int:
     atomic_write_text(out / "summary.txt", table + "\n")
     print(table)
     if cfg["output"]["figures"] and not args.no_plot:
-        from jaxdpi import plot_sweep
+        from jaxdpi.plot.sweep import pair_figures
 
-        for path in plot_sweep.pair_figures(data, out):
+        for path in pair_figures(data, out):
             print(f"figure: {path}")
     print(
         f"results: {out / 'sweep.h5'}  ran {len(info['ran'])}, skipped {len(info['skipped'])} "

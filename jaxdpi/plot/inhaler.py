@@ -21,7 +21,7 @@ def _save(fig, path):
 
 
 def _plt():
-    from jaxdpi._mpl import use_file_backend
+    from jaxdpi.plot._mpl import use_file_backend
 
     use_file_backend()
     import matplotlib.pyplot as plt

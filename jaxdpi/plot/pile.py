@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from jaxdpi._mpl import use_file_backend
+from jaxdpi.plot._mpl import use_file_backend
 
 use_file_backend()
 import matplotlib.pyplot as plt  # noqa: E402

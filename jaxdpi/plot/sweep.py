@@ -22,7 +22,7 @@ _LABELS = {
 
 
 def _plt():
-    from jaxdpi._mpl import use_file_backend
+    from jaxdpi.plot._mpl import use_file_backend
 
     use_file_backend()
     import matplotlib.pyplot as plt
