@@ -69,7 +69,8 @@ from jaxdpi.coupling import step as cs
 from jaxdpi.coupling._gas import with_variable_eps
 from jaxdpi.dem import DEMConfig, DEMParams, Simulation, box_walls, make_particles
 from jaxdpi.dem.integrate import rebuild_if_needed, rebuild_lists, verlet_step
-from jaxdpi.dem.neighbors import _resize, resize_wall_list
+from jaxdpi.dem.neighbors import resize_wall_list
+from jaxdpi.dem.neighbors.sizing import _resize
 
 RESULTS = os.path.join(os.path.dirname(__file__), "results", "ergun")
 G = 9.81

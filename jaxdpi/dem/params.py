@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -133,6 +134,33 @@ def validate_params(params: DEMParams) -> None:
     _check("s_min (minimum separation, m)", params.s_min, lambda v: v > 0, "> 0 m")
     _check("soft_theta", params.soft_theta, lambda v: (v > 0) & (v <= 1), "in (0, 1]")
     _check("gravity (m/s^2)", params.gravity, lambda v: np.ones_like(v, bool), "finite")
+
+
+def broadcast_params(params: DEMParams, batch: int, **overrides) -> DEMParams:
+    """A batch of ``batch`` parameter sets: every leaf gets a leading axis.
+
+    ``overrides`` give per-member values, e.g. ``hamaker=jnp.logspace(-20, -19, 8)``.
+    """
+
+    def bcast(x):
+        return jnp.broadcast_to(x, (batch,) + jnp.shape(x))
+
+    out = jax.tree_util.tree_map(bcast, params)
+    for name, value in overrides.items():
+        value = jnp.asarray(value, jnp.float64)
+        old = getattr(params, name)
+        if value.shape[:1] != (batch,):
+            raise ValueError(
+                f"override {name!r} must have leading dimension {batch}, got {value.shape}"
+            )
+        out = eqx.tree_at(
+            lambda p, name=name: getattr(p, name),
+            out,
+            jnp.broadcast_to(
+                value.reshape((batch,) + (1,) * jnp.ndim(old)), (batch,) + jnp.shape(old)
+            ),
+        )
+    return out
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,7 +3,8 @@
 ``Simulation`` is the user-facing object; everything it runs is the pure, jit-compiled
 code in :mod:`jaxdpi.dem.integrate`. Between compiled chunks (never inside ``jit``) it
 rebuilds neighbour lists, reallocates lists that overflowed, checks the state for
-NaN/Inf. It does no I/O: progress bars and checkpoints are :mod:`jaxdpi.runner`'s.
+NaN/Inf (the chunk loop is :mod:`jaxdpi.dem.chunks`, the checks :mod:`jaxdpi.dem.checks`).
+It does no I/O: progress bars and checkpoints are :mod:`jaxdpi.runner`'s.
 """
 
 from __future__ import annotations
@@ -13,80 +14,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxdpi.dem import integrate
+from jaxdpi.dem import checks, chunks, integrate
+from jaxdpi.dem.checks import _OVERLAP, _OVERLAP_BATCH, NonFiniteStateError
 from jaxdpi.dem.integrate import DEMState
-from jaxdpi.dem.neighbors import (
-    _build_wall_jit,
-    _resize,
-    allocate_pair_lists,
-    allocate_wall_lists,
-    build,
-    build_staged,
-    grow_until_fits,
-    grow_wall_until_fits,
-    overflowed,
-    resize_wall_list,
-    wall_overflowed,
-)
-from jaxdpi.dem.params import DEMConfig, DEMParams, validate_params
+from jaxdpi.dem.neighbors import allocate_pair_lists, allocate_wall_lists, build, resize_wall_list
+from jaxdpi.dem.neighbors.sizing import _resize
+from jaxdpi.dem.params import DEMConfig, DEMParams, broadcast_params, validate_params
 from jaxdpi.dem.particles import Particles
 from jaxdpi.dem.timestep import advise, check_time_step
 
-
-class NonFiniteStateError(FloatingPointError):
-    """The state holds NaN or Inf (reports step, batch member and particle)."""
-
-
-def broadcast_params(params: DEMParams, batch: int, **overrides) -> DEMParams:
-    """A batch of ``batch`` parameter sets: every leaf gets a leading axis.
-
-    ``overrides`` give per-member values, e.g. ``hamaker=jnp.logspace(-20, -19, 8)``.
-    """
-
-    def bcast(x):
-        return jnp.broadcast_to(x, (batch,) + jnp.shape(x))
-
-    out = jax.tree_util.tree_map(bcast, params)
-    for name, value in overrides.items():
-        value = jnp.asarray(value, jnp.float64)
-        old = getattr(params, name)
-        if value.shape[:1] != (batch,):
-            raise ValueError(
-                f"override {name!r} must have leading dimension {batch}, got {value.shape}"
-            )
-        out = eqx.tree_at(
-            lambda p, name=name: getattr(p, name),
-            out,
-            jnp.broadcast_to(
-                value.reshape((batch,) + (1,) * jnp.ndim(old)), (batch,) + jnp.shape(old)
-            ),
-        )
-    return out
-
-
-def _max_relative_overlap(state: DEMState, geometry):
-    """Largest overlap / smaller radius over listed pairs and walls, with its location."""
-    p = state.particles
-    n = p.x.shape[0]
-    worst = jnp.zeros(())
-    where = jnp.array([-1, -1])
-    for pl in state.pair_lists:
-        valid = pl.i < n
-        d = jnp.linalg.norm(p.x[pl.i] - p.x[pl.j], axis=-1)
-        rel = (p.radius[pl.i] + p.radius[pl.j] - d) / jnp.minimum(p.radius[pl.i], p.radius[pl.j])
-        rel = jnp.where(valid, rel, -jnp.inf)
-        k = jnp.argmax(rel)
-        better = rel[k] > worst
-        worst = jnp.where(better, rel[k], worst)
-        where = jnp.where(better, jnp.array([pl.i[k], pl.j[k]]), where)
-    for w, wall in enumerate(geometry):
-        d, _ = wall.distance(p.x)
-        rel = jnp.where(jnp.isfinite(d) & p.active, (p.radius - d) / p.radius, -jnp.inf)
-        k = jnp.argmax(rel)
-        better = rel[k] > worst
-        worst = jnp.where(better, rel[k], worst)
-        where = jnp.where(better, jnp.array([k, -2 - w]), where)
-    return worst, where
+__all__ = ["NonFiniteStateError", "Simulation", "broadcast_params"]
 
 
 _ADVANCE = jax.jit(integrate.advance, static_argnums=(1,))
@@ -96,8 +33,6 @@ _REFRESH = jax.jit(integrate.refresh_forces, static_argnums=(1,))
 _REFRESH_BATCH = jax.jit(
     jax.vmap(integrate.refresh_forces, in_axes=(0, None, None, 0, None)), static_argnums=(1,)
 )
-_OVERLAP = jax.jit(_max_relative_overlap)
-_OVERLAP_BATCH = jax.jit(jax.vmap(_max_relative_overlap, in_axes=(0, None)))
 # the pair count each member would need with the given lists (for head-room sizing)
 _COUNT_BATCH = jax.jit(jax.vmap(build, in_axes=(None, 0)))
 
@@ -231,14 +166,7 @@ class Simulation:
         states = self.rebuild(states, batched=True)
         worst, where = _OVERLAP_BATCH(states, self.walls)
         k = int(np.argmax(np.asarray(worst)))
-        if float(worst[k]) > self.overlap_tolerance:
-            i, j = (int(v) for v in np.asarray(where[k]))
-            other = f"particle {j}" if j >= 0 else f"wall {-2 - j}"
-            raise ValueError(
-                f"batch member {k}: initial overlap between particle {i} and {other} is "
-                f"{float(worst[k]):.3g} of the smaller radius; overlap_tolerance allows "
-                f"{self.overlap_tolerance:.3g}"
-            )
+        checks.check_overlap(worst[k], where[k], self.overlap_tolerance, f"batch member {k}: ")
         if params_batch is None:
             params_batch = broadcast_params(self.params, size)
         return self._refresh_batch(params_batch, self.config, self.walls, states, self.dt)
@@ -259,14 +187,7 @@ class Simulation:
 
     def _check_overlaps(self, state):
         worst, where = self._overlap(state, self.walls)
-        worst = float(worst)
-        if worst > self.overlap_tolerance:
-            i, j = (int(v) for v in where)
-            other = f"particle {j}" if j >= 0 else f"wall {-2 - j}"
-            raise ValueError(
-                f"initial overlap between particle {i} and {other} is {worst:.3g} of the smaller "
-                f"radius; overlap_tolerance allows {self.overlap_tolerance:.3g}"
-            )
+        checks.check_overlap(worst, where, self.overlap_tolerance)
 
     # ------------------------------------------------------------------ running
     def run(
@@ -338,93 +259,23 @@ class Simulation:
         ``advance_chunk`` that :func:`jaxdpi.runner.drive` drives.
         """
         params = self.params if params is None else params
-        chunk_steps, target = int(chunk_steps), int(target)
-        last_rebuild_step = [None]
-
-        def advance_chunk(state):
-            end = np.minimum(np.asarray(state.step) + chunk_steps, target)
-            while True:
-                remaining = end - np.asarray(state.step)
-                if np.all(remaining <= 0):
-                    return state
-                todo = int(np.max(remaining))
-                if batched:
-                    state, stopped = self._advance_batch(
-                        params, self.config, self.walls, state, todo, self.dt
-                    )
-                else:
-                    state, stopped = self._advance(
-                        params, self.config, self.walls, state, todo, self.dt
-                    )
-                self.check_finite(state)
-                stopped = np.asarray(stopped)
-                if np.any(stopped):
-                    steps = np.asarray(state.step)
-                    last = last_rebuild_step[0]
-                    stalled = stopped & (steps == last) if last is not None else stopped & False
-                    if np.any(stalled):
-                        raise RuntimeError(
-                            "a particle moved more than skin/2 "
-                            f"({self.config.skin / 2:.3g} m) in one step at step {int(steps[stalled].ravel()[0])}: "
-                            "the time step is too large for the velocities, or increase DEMConfig.skin"
-                        )
-                    state = self.rebuild(state, batched)
-                    last_rebuild_step[0] = np.asarray(state.step).copy()
-
-        return advance_chunk
+        return chunks.chunk_loop(self, params, chunk_steps, target, batched)
 
     def rebuild(self, state: DEMState, batched=False) -> DEMState:
         """Rebuild all lists at the current positions, reallocating any that overflow."""
         self.rebuild_count += 1
-        new = self._rebuild_batch(self.walls, state) if batched else self._rebuild_host(state)
+        if batched:
+            new = self._rebuild_batch(self.walls, state)
+        else:  # through the staged list builds (faster on CPU)
+            new = chunks.rebuild_host(self.walls, state)
         if not bool(np.any(np.asarray(new.overflow))):
             return new
         self.regrow_count += 1
-        margin = self.config.capacity_margin
-        grown = tuple(
-            grow_until_fits(pl, state.particles, margin, batched=batched) for pl in state.pair_lists
-        )
-        grown_walls = tuple(
-            grow_wall_until_fits(wl, wall, state.particles, margin, batched=batched)
-            for wl, wall in zip(state.wall_lists, self.walls)
-        )
-        return eqx.tree_at(
-            lambda s: (s.pair_lists, s.wall_lists, s.x_build, s.overflow),
-            state,
-            (grown, grown_walls, state.particles.x, jnp.zeros_like(state.overflow)),
-        )
-
-    def _rebuild_host(self, state: DEMState) -> DEMState:
-        """Unbatched rebuild through the staged (faster on CPU) list builds."""
-        p = state.particles
-        lists = tuple(build_staged(pl, p) for pl in state.pair_lists)
-        walls = tuple(_build_wall_jit(wl, w, p) for w, wl in zip(self.walls, state.wall_lists))
-        over = any(bool(overflowed(pl)) for pl in lists) or any(
-            bool(wall_overflowed(wl)) for wl in walls
-        )
-        return eqx.tree_at(
-            lambda s: (s.pair_lists, s.wall_lists, s.x_build, s.overflow),
-            state,
-            (lists, walls, p.x, jnp.asarray(over)),
-        )
+        return chunks.grow_lists(state, self.walls, self.config.capacity_margin, batched)
 
     def check_finite(self, state: DEMState):
         """Raise NonFiniteStateError naming the step, batch member and particle."""
-        p = state.particles
-        for name, arr in (("x", p.x), ("v", p.v), ("omega", p.omega)):
-            a = np.asarray(arr)
-            bad = ~np.all(np.isfinite(a), axis=-1)
-            if np.any(bad):
-                idx = np.argwhere(bad)[0]
-                step = (
-                    np.asarray(state.step)[tuple(idx[:-1])]
-                    if idx.size > 1
-                    else np.asarray(state.step)
-                )
-                member = f"batch member {tuple(int(v) for v in idx[:-1])}, " if idx.size > 1 else ""
-                raise NonFiniteStateError(
-                    f"non-finite {name} at step {int(step)}: {member}particle {int(idx[-1])}"
-                )
+        checks.check_finite(state)
 
     # ------------------------------------------------------------------ differentiable
     def rollout_fn(self, n_steps: int, chunk: int = 100):

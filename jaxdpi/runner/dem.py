@@ -18,7 +18,8 @@ from functools import partial
 import equinox as eqx
 import numpy as np
 
-from jaxdpi.dem.neighbors import _per_member, _resize, resize_wall_list
+from jaxdpi.dem.neighbors import resize_wall_list
+from jaxdpi.dem.neighbors.sizing import _per_member, _resize
 from jaxdpi.io.checkpoint import SettingsDiffer
 from jaxdpi.runner.loop import drive
 from jaxdpi.runner.progress import Progress
