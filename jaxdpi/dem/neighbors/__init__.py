@@ -9,7 +9,7 @@ kernel only visits listed pairs, and Newton's third law is used (each pair once)
 
 Fixed shapes under ``jit``: capacities are static. ``build`` reports how many pairs it
 found (``count``) and the fullest cell (``max_occupancy``); the host driver compares
-them with the capacities (:func:`overflowed`) and reallocates (:func:`allocate`), so a
+them with the capacities (:func:`overflowed`) and reallocates (:func:`grow_until_fits`), so a
 contact is never silently dropped.
 
 Tangential and rolling histories live in the pair slots; a rebuild carries them over by
