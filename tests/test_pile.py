@@ -253,8 +253,8 @@ def test_fig7_draws_every_sphere_where_it_is(tmp_path, monkeypatch):
     true radius (mm), carriers and API in their colours, and names the counts."""
     import matplotlib.pyplot as plt
 
-    from jaxdpi import plot_pile
-    from jaxdpi.plot_pile import API_COLOUR, CARRIER_COLOUR, fig7
+    from jaxdpi.plot import pile as plot_pile
+    from jaxdpi.plot.pile import API_COLOUR, CARRIER_COLOUR, fig7
 
     full = DoseSpec(n_carriers=6, api_per_carrier=N_API)
     piles = {
