@@ -59,7 +59,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxdpi import materials as mat
 from jaxdpi import metrics
 from jaxdpi.dem import (
     DEMConfig,
@@ -76,6 +75,7 @@ from jaxdpi.runner.loop import drive
 from jaxdpi.runner.progress import Progress
 from jaxdpi.runner.resume import Checkpoint
 from jaxdpi.scenarios import _batch
+from jaxdpi.scenarios._impact_observe import _observe_fn, carrier_indices  # noqa: F401
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, agglomerate_particles, formation_params
 
 PAIR_SEED_OFFSET = 100_003  # seed of agglomerate B = seed of A + this
@@ -100,7 +100,7 @@ class ImpactSpec:
         link_gap: cluster contact criterion (m). cutoff: FPF cut-off diameter (m).
         escape_gap: a lone detached API farther than this (m) from every other particle
             and receding from all of them is frozen (see the escape rule in
-            ``_observe_fn``); 0 switches the rule off.
+            ``jaxdpi.scenarios._impact_observe``); 0 switches the rule off.
         settle_on_fpf: also require a steady FPF to stop (released API keep meeting and
             re-clustering for 100+ us after the DF is fixed, which lowers FPF slowly).
         rolling_model, scale_rolling: :class:`DEMConfig` rolling options (diagnostics).
@@ -197,11 +197,6 @@ def _concat(pa: Particles, pb: Particles) -> Particles:
     return eqx.tree_at(lambda p: p.pid, out, jnp.arange(out.x.shape[0], dtype=jnp.int32))
 
 
-def carrier_indices(spec: AgglomerateSpec, imp: ImpactSpec):
-    """Indices of the carriers in an impact system."""
-    return (0,) if imp.target == "wall" else (0, spec.n_sim + 1)
-
-
 # --------------------------------------------------------------------- simulation
 @functools.lru_cache(maxsize=32)
 def _impact_simulation(
@@ -287,57 +282,6 @@ class ImpactResult(NamedTuple):
     speed: np.ndarray
     final_x: np.ndarray | None = None
     final_v: np.ndarray | None = None
-
-
-def _count_clusters(labels):
-    n = labels.shape[0]
-    return jnp.sum(labels == jnp.arange(n))
-
-
-@functools.lru_cache(maxsize=32)
-def _observe_fn(spec: AgglomerateSpec, imp: ImpactSpec):
-    """jit(vmap) of per-member (df, fpf, size_fraction, n_clusters, apart_or_bound, escaped).
-
-    Inactive (escaped) particles are singletons for the linking but still counted.
-    Cached per (spec, imp) so repeated runs do not recompile.
-    """
-    n_body = 1 if imp.target == "wall" else 2
-    one_body = agglomerate_particles(spec, np.zeros((spec.n_sim, 3)))
-    radius = jnp.tile(one_body.radius, n_body)
-    species = jnp.tile(one_body.species, n_body)
-    primaries = jnp.asarray(np.tile(spec.primaries(), n_body))
-    carriers = carrier_indices(spec, imp)
-    is_api = species == mat.API
-
-    def one(x, v, active):
-        labels = metrics.cluster_labels(x, radius, active, imp.link_gap)
-        d = metrics.dispersion_from_labels(labels, radius, species, primaries, None, imp.cutoff)
-        if imp.target == "wall":
-            c = carriers[0]
-            gap = x[c, 2] - radius[c]
-            apart = (gap > imp.link_gap) & (v[c, 2] > 0)
-        else:
-            a, b = carriers
-            rel = x[b] - x[a]
-            receding = jnp.dot(rel, v[b] - v[a]) > 0
-            same = d.labels[a] == d.labels[b]
-            apart = same | receding
-        # Escape rule: a lone API far from every active particle and receding from all
-        # of them (and from the wall) flies ballistically from then on; freezing it
-        # (active = False: it keeps moving but no longer interacts) changes nothing
-        # but the cost, since beyond the cohesion cutoff no force acts on it.
-        gaps = metrics.pair_gaps(x, radius)
-        dx = x[:, None, :] - x[None, :, :]
-        recede = jnp.sum(dx * (v[:, None, :] - v[None, :, :]), axis=-1) > 0
-        others = active[None, :] & ~jnp.eye(x.shape[0], dtype=bool)
-        far = jnp.all(~others | ((gaps > imp.escape_gap) & recede), axis=1)
-        lone = metrics.cluster_sizes(d.labels, species) == 1
-        escaped = active & is_api & d.detached & lone & far
-        if imp.target == "wall":
-            escaped = escaped & (v[:, 2] > 0)
-        return d.df, d.fpf, d.size_fraction, _count_clusters(d.labels), apart, escaped
-
-    return jax.jit(jax.vmap(one))
 
 
 def run_impacts(
@@ -564,8 +508,7 @@ class _ImpactRun(eqx.Module):
 
 def _initial_run(st, observe, b: int) -> _ImpactRun:
     """The state before the first check (observation shapes from ``observe``'s types)."""
-    p = st.particles
-    shapes = jax.eval_shape(observe, p.x, p.v, p.active)
+    shapes = jax.eval_shape(observe, st)
     df, fpf, sizes, ncl = (np.zeros((b,) + a.shape[1:], a.dtype) for a in shapes[:4])
     return _ImpactRun(
         dem=st,
@@ -587,9 +530,7 @@ def _check_interval_fn(sim, imp: ImpactSpec, observe, pb, b: int, check_steps: i
 
     def advance(run: _ImpactRun) -> _ImpactRun:
         st = sim.run_batch(run.dem, check_steps, pb, chunk_steps=imp.chunk_steps)
-        df, fpf, sizes, ncl, apart, escaped = (
-            np.asarray(a) for a in observe(st.particles.x, st.particles.v, st.particles.active)
-        )
+        df, fpf, sizes, ncl, apart, escaped = (np.asarray(a) for a in observe(st))
         if imp.escape_gap > 0 and np.any(escaped):
             st = eqx.tree_at(
                 lambda s: s.particles.active, st, st.particles.active & ~jnp.asarray(escaped)
