@@ -192,3 +192,56 @@ def test_smooth_df_gradient_matches_finite_differences():
     fd = (f(x0 + h * direction) - f(x0 - h * direction)) / (2 * h)
     assert float(jnp.abs(jnp.sum(g * direction))) > 0
     assert float(jnp.sum(g * direction)) == pytest.approx(float(fd), rel=1e-5)
+
+
+def touching_mixture(rng, n_carrier=3, n_api=300, box=120e-6):
+    """Carriers (35 um) and API (1 um): each API either free in the box or placed on a
+    random earlier particle (1 A overlap), so clusters of many sizes form."""
+    radius = np.r_[np.full(n_carrier, R_C), np.full(n_api, 1e-6)]
+    x = np.zeros((radius.size, 3))
+    x[:n_carrier] = rng.uniform(0, box, (n_carrier, 3))
+    for k in range(n_carrier, radius.size):
+        if rng.uniform() < 0.6:
+            host = rng.integers(k)
+            u = rng.normal(size=3)
+            x[k] = x[host] + u / np.linalg.norm(u) * (radius[host] + radius[k] - 1e-10)
+        else:
+            x[k] = rng.uniform(0, box, 3)
+    return x, radius
+
+
+@pytest.mark.parametrize("method,seed", [("brute", 6), ("cell", 7)])
+def test_pair_list_labels_match_scipy_after_a_drift(method, seed):
+    """Labels from the DEM pair lists (state_edges) are scipy's components at positions
+    that drifted up to skin/2 since the lists were built: the Verlet guarantee that the
+    impact observation relies on (touching pairs are always listed)."""
+    from types import SimpleNamespace
+
+    from jaxdpi.dem import make_particles
+    from jaxdpi.dem.neighbors import allocate_pair_lists
+
+    rng = np.random.default_rng(seed)
+    x1, radius = touching_mixture(rng)
+    skin = 1e-6
+    step = rng.normal(size=x1.shape)
+    x0 = (
+        x1
+        - step
+        / np.linalg.norm(step, axis=1, keepdims=True)
+        * rng.uniform(0, 0.49, (len(x1), 1))
+        * skin
+    )
+    species = np.r_[np.zeros(3, int), np.ones(len(x1) - 3, int)]
+    built = make_particles(x0, radius, species=species)
+    lists = allocate_pair_lists(
+        built, interactions=((0, 0), (0, 1), (1, 1)), reach=1.0, skin=skin, method=method,
+        margin=1.3,
+    )  # fmt: skip
+    moved = SimpleNamespace(particles=make_particles(x1, radius, species=species), pair_lists=lists)
+    i, j, linked = metrics.state_edges(moved)
+    lab = np.asarray(metrics.cluster_labels_from_edges(i, j, linked, len(x1)))
+    ref = scipy_labels(x1, radius)
+    sizes = np.bincount(ref)
+    assert sizes.max() > 20 and np.sum(sizes == 1) > 20  # big clusters and singletons
+    assert same_partition(lab, ref)
+    assert all(lab[k] == np.flatnonzero(lab == lab[k]).min() for k in range(len(x1)))
