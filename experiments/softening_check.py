@@ -59,7 +59,6 @@ from jaxdpi.scenarios.agglomerate import (
 from jaxdpi.scenarios.impact import (
     ImpactSpec,
     _impact_simulation,
-    _observe_fn,
     _stiffness_key,
     run_impacts,
     wall_impact_particles,
@@ -174,14 +173,13 @@ def run_point(out, data, factor, young, corrected, seeds, speeds, dt_real, advis
             f"{1e9 * resettle['max_shift_m']:.2f} nm"
         )
     imp = ImpactSpec(target="wall", angle_deg=90.0, dt=dt)
-    # Warm-up (compilation only, not timed as impact): same members, one check interval;
-    # and the stopping-rule observer of this ImpactSpec on dummy arrays.
+    # Warm-up (compilation only, not timed as impact): same members, one check interval
+    # (which also compiles the stopping-rule observer: it is cached by the ImpactSpec
+    # fields it reads, which the warm-up shares).
     t0 = time.perf_counter()
     warm = dataclasses.replace(imp, max_time=imp.check_every)
     run_impacts(spec, warm, pos, todo_speeds, params)
-    b, n = len(todo_seeds) * len(todo_speeds), spec.n_sim + 1
-    z = np.zeros((b, n, 3))
-    _observe_fn(spec, imp)(z + np.arange(n)[None, :, None] * 1e-4, z, np.ones((b, n), bool))
+    b = len(todo_seeds) * len(todo_speeds)
     compile_s = time.perf_counter() - t0
     # the cached Simulation run_impacts uses (for its list rebuild / regrow counters)
     sim = _impact_simulation(

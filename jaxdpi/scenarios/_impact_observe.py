@@ -24,6 +24,7 @@ array, so agglomerates of ~2000 API per carrier (2 um API on a 70 um carrier) fi
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -101,14 +102,30 @@ def carrier_indices(spec: AgglomerateSpec, imp):
     return (0,) if imp.target == "wall" else (0, spec.n_sim + 1)
 
 
-@functools.lru_cache(maxsize=32)
 def _observe_fn(spec: AgglomerateSpec, imp):
     """``observe(states)``: jit(vmap) over the batched ``DEMState`` of per-member
     (df, fpf, size_fraction, n_clusters, apart_or_bound, escaped).
 
     Inactive (escaped) particles are singletons for the linking but still counted.
-    Cached per (spec, imp) so repeated runs do not recompile.
+    Cached per spec and the ImpactSpec fields it reads, so repeated runs (and runs that
+    differ only in their run control, e.g. a warm-up) do not recompile.
     """
+    keys = ("target", "link_gap", "cutoff", "escape_gap", "api_api")
+    return _observe_cached(spec, _ObserveKey(*(getattr(imp, k) for k in keys)))
+
+
+class _ObserveKey(NamedTuple):
+    """The ImpactSpec fields the observation reads (hashable cache key)."""
+
+    target: str
+    link_gap: float
+    cutoff: float
+    escape_gap: float
+    api_api: bool
+
+
+@functools.lru_cache(maxsize=32)
+def _observe_cached(spec: AgglomerateSpec, imp: _ObserveKey):
     n_body = 1 if imp.target == "wall" else 2
     one_body = agglomerate_particles(spec, np.zeros((spec.n_sim, 3)))
     radius = jnp.tile(one_body.radius, n_body)

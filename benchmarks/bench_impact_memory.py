@@ -1,0 +1,93 @@
+"""Peak memory of the impact observation for 2 um agglomerates (one 70 um carrier with
+2020 API of 2 um, N = 1), and optionally of a short wall-impact run.
+
+    python benchmarks/bench_impact_memory.py [--target wall|agglomerate] [--batch B]
+        [--steps S]
+
+Prints the process's peak resident memory (ru_maxrss) after building the batched DEM
+states and after one observation call (``jaxdpi.scenarios.impact._observe_fn``), and
+with ``--steps`` the wall time and peak after a ``run_impacts`` of that many steps. Run
+it once per code version in a fresh process, e.g. with PYTHONPATH pointing at a checkout
+of the former dense observation (whose ``_observe_fn`` takes x, v, active) and at this
+one (which takes the batched state). The agglomerates are unformed (API at their random
+insertion places): formation is not measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import resource
+import time
+
+import numpy as np
+
+MASS_FRACTION = 0.045  # 2020 API of 2 um per 70 um carrier (the paper's "around 2000")
+
+
+def peak_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--target", default="wall", choices=("wall", "agglomerate"))
+    ap.add_argument("--batch", type=int, default=1)
+    ap.add_argument("--steps", type=int, default=0, help="also run this many impact steps")
+    args = ap.parse_args(argv)
+
+    import jax
+
+    from jaxdpi.dem import broadcast_params
+    from jaxdpi.scenarios import _batch
+    from jaxdpi.scenarios import agglomerate as ag
+    from jaxdpi.scenarios import impact as im
+
+    n_api = ag.api_count(MASS_FRACTION, api_diameter=2e-6)
+    spec = ag.AgglomerateSpec(api_diameter=2e-6, n_api=n_api)
+    imp = im.ImpactSpec(target=args.target)
+    rng = np.random.default_rng(0)
+    api = [
+        ag.insert_api(rng, spec.n_sim, spec.carrier_radius, spec.sim_api_radius, (2e-9, 20e-9))
+        for _ in range(2)
+    ]
+    if imp.target == "wall":
+        members = [im.wall_impact_particles(spec, imp, api[0], 1.0)] * args.batch
+    else:
+        members = [im.pair_impact_particles(spec, imp, api[0], api[1], 1.0)] * args.batch
+    params = ag.formation_params()
+    sim = im._impact_simulation(
+        spec, imp.target, imp.skin, imp.dt, False, 2.0 if args.target == "agglomerate" else 1.0
+    )
+    states = _batch.init_batch(sim, members, broadcast_params(params, args.batch))
+    jax.block_until_ready(states)
+    n = members[0].x.shape[0]
+    print(f"{args.target}: {n} particles per member, batch {args.batch}, jax {jax.__version__}")
+    print(f"peak RSS after building the states: {peak_mib():.0f} MiB")
+    observe = im._observe_fn(spec, imp)
+    # the former dense observation lived in impact.py and took (x, v, active)
+    dense = im._observe_fn.__module__ == "jaxdpi.scenarios.impact"
+    t0 = time.perf_counter()
+    p = states.particles
+    out = observe(p.x, p.v, p.active) if dense else observe(states)
+    jax.block_until_ready(out)
+    kind = "dense (x, v, active)" if dense else "pair lists (states)"
+    print(
+        f"observation [{kind}]: {time.perf_counter() - t0:.1f} s (with compilation), "
+        f"DF {np.asarray(out[0]).tolist()}; peak RSS {peak_mib():.0f} MiB"
+    )
+    if args.steps:
+        run = dataclasses.replace(
+            imp, max_time=args.steps * imp.dt, check_every=args.steps * imp.dt / 2
+        )
+        t0 = time.perf_counter()
+        r = im.run_impacts(spec, run, api[0][None], [1.0], params, api_b=api[1][None])
+        print(
+            f"run_impacts of {int(r.steps[0])} steps: {time.perf_counter() - t0:.1f} s "
+            f"(with compilation), DF {r.df.tolist()}; peak RSS {peak_mib():.0f} MiB"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
