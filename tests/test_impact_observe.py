@@ -24,6 +24,7 @@ from jaxdpi.dem.integrate import DEMState
 from jaxdpi.dem.neighbors import allocate_pair_lists, grow_until_fits
 from jaxdpi.scenarios import _batch
 from jaxdpi.scenarios import _impact_observe as obs
+from jaxdpi.scenarios import _impact_run as impact_run
 from jaxdpi.scenarios import agglomerate as ag
 from jaxdpi.scenarios import impact as im
 
@@ -92,7 +93,7 @@ def checked_run(monkeypatch, spec, imp, speeds, api_b=None):
 
         return observe
 
-    monkeypatch.setattr(im, "_observe_fn", observe_fn)
+    monkeypatch.setattr(impact_run, "_observe_fn", observe_fn)  # where the loop looks it up
     a = unformed(spec, 0)[None]
     r = im.run_impacts(spec, imp, a, speeds, PARAMS, api_b=api_b)
     return r, escaped

@@ -16,6 +16,7 @@ import pytest
 from jaxdpi.cli import main
 from jaxdpi.dem import DEMParams
 from jaxdpi.runner import Interrupted, Progress
+from jaxdpi.scenarios import _impact_run as impact_run
 from jaxdpi.scenarios import agglomerate as ag
 from jaxdpi.scenarios import impact as im
 from jaxdpi.scenarios import microscale as ms
@@ -84,20 +85,20 @@ def test_interrupted_impacts_resume_bit_identical(tmp_path, monkeypatch, referen
     ref, checks = reference
     after = 2 if where == "middle" else checks  # "end": stopped after the last checkpoint
     path = tmp_path / "ck" / "point.json"
-    monkeypatch.setattr(im, "Progress", interrupting(after))
+    monkeypatch.setattr(impact_run, "Progress", interrupting(after))
     with pytest.raises(Interrupted) as exc:
         impacts(checkpoint=path)
     assert exc.value.checkpointed == after and path.exists()
-    monkeypatch.setattr(im, "Progress", Progress)
+    monkeypatch.setattr(impact_run, "Progress", Progress)
     assert_same(impacts(checkpoint=path), ref)
 
 
 def test_checkpoint_of_another_batch_is_refused(tmp_path, monkeypatch, reference):
     path = tmp_path / "point.json"
-    monkeypatch.setattr(im, "Progress", interrupting(1))
+    monkeypatch.setattr(impact_run, "Progress", interrupting(1))
     with pytest.raises(Interrupted):
         impacts(checkpoint=path)
-    monkeypatch.setattr(im, "Progress", Progress)
+    monkeypatch.setattr(impact_run, "Progress", Progress)
     with pytest.raises(ValueError, match="another impact batch.*speeds"):
         im.run_impacts(
             SPEC, im.ImpactSpec(**RUN), unformed([0]), SPEEDS[::-1], PARAMS, checkpoint=path
@@ -133,7 +134,7 @@ def test_ctrl_c_in_a_point_exits_130_and_the_same_command_resumes(
     out = tmp_path / "out"
     argv = ["microscale", "--config", str(tmp_path / "c.toml"), "--out", str(out)]
     argv += ["--no-progress", "--no-plot"]
-    monkeypatch.setattr(im, "Progress", interrupting(2))
+    monkeypatch.setattr(impact_run, "Progress", interrupting(2))
     assert main(argv) == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1] == (
@@ -143,7 +144,7 @@ def test_ctrl_c_in_a_point_exits_130_and_the_same_command_resumes(
     assert (out / "checkpoints" / f"{POINT}.json").exists()
     with h5py.File(out / "results.h5") as f:
         assert POINT not in f["points"]
-    monkeypatch.setattr(im, "Progress", Progress)
+    monkeypatch.setattr(impact_run, "Progress", Progress)
     assert main(argv) == 0
     assert f"{POINT}: resuming from" in capsys.readouterr().err
     assert not (out / "checkpoints").exists()  # removed once the point is stored

@@ -32,6 +32,7 @@ import numpy as np
 
 from jaxdpi import materials as mat
 from jaxdpi import metrics
+from jaxdpi.scenarios._impact_setup import carrier_indices
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, agglomerate_particles
 
 ESCAPE_BLOCK = 32  # candidate rows per pass of the escape test (memory ~ 32 x N per member)
@@ -95,11 +96,6 @@ def _labels(state, imp):
         return metrics.cluster_labels(p.x, p.radius, p.active, imp.link_gap)
     i, j, linked = metrics.state_edges(state, imp.link_gap)
     return metrics.cluster_labels_from_edges(i, j, linked, p.x.shape[0])
-
-
-def carrier_indices(spec: AgglomerateSpec, imp):
-    """Indices of the carriers in an impact system."""
-    return (0,) if imp.target == "wall" else (0, spec.n_sim + 1)
 
 
 def _observe_fn(spec: AgglomerateSpec, imp):
