@@ -34,6 +34,12 @@ def main(argv=None) -> int:
     ap.add_argument("--target", default="wall", choices=("wall", "agglomerate"))
     ap.add_argument("--batch", type=int, default=1)
     ap.add_argument("--steps", type=int, default=0, help="also run this many impact steps")
+    ap.add_argument(
+        "--released",
+        action="store_true",
+        help="observe every API pushed 2 um out and flying radially outwards at 1 m/s "
+        "(all are escape candidates: the escape test's worst case)",
+    )
     args = ap.parse_args(argv)
 
     import jax
@@ -51,10 +57,15 @@ def main(argv=None) -> int:
         ag.insert_api(rng, spec.n_sim, spec.carrier_radius, spec.sim_api_radius, (2e-9, 20e-9))
         for _ in range(2)
     ]
+    # touching the carrier (1 A overlap), as formed; or all released (--released)
+    shell = spec.carrier_radius + spec.sim_api_radius + (2e-6 if args.released else -1e-10)
+    api = [a / np.linalg.norm(a, axis=1, keepdims=True) * shell for a in api]
     if imp.target == "wall":
         members = [im.wall_impact_particles(spec, imp, api[0], 1.0)] * args.batch
     else:
         members = [im.pair_impact_particles(spec, imp, api[0], api[1], 1.0)] * args.batch
+    if args.released:
+        members = [_outwards(m, spec, im.carrier_indices(spec, imp)) for m in members]
     params = ag.formation_params()
     sim = im._impact_simulation(
         spec, imp.target, imp.skin, imp.dt, False, 2.0 if args.target == "agglomerate" else 1.0
@@ -71,10 +82,14 @@ def main(argv=None) -> int:
     p = states.particles
     out = observe(p.x, p.v, p.active) if dense else observe(states)
     jax.block_until_ready(out)
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(observe(p.x, p.v, p.active) if dense else observe(states))
     kind = "dense (x, v, active)" if dense else "pair lists (states)"
     print(
-        f"observation [{kind}]: {time.perf_counter() - t0:.1f} s (with compilation), "
-        f"DF {np.asarray(out[0]).tolist()}; peak RSS {peak_mib():.0f} MiB"
+        f"observation [{kind}]: {first:.1f} s with compilation, "
+        f"{time.perf_counter() - t0:.2f} s again; DF {np.asarray(out[0]).tolist()}, "
+        f"escaped {int(np.asarray(out[5]).sum())}; peak RSS {peak_mib():.0f} MiB"
     )
     if args.steps:
         run = dataclasses.replace(
@@ -87,6 +102,19 @@ def main(argv=None) -> int:
             f"(with compilation), DF {r.df.tolist()}; peak RSS {peak_mib():.0f} MiB"
         )
     return 0
+
+
+def _outwards(p, spec, carriers):
+    """``p`` with every API flying radially away from its carrier at 1 m/s."""
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    x, v = np.asarray(p.x), np.array(p.v)
+    for c in carriers:
+        rows = slice(c + 1, c + 1 + spec.n_sim)
+        u = x[rows] - x[c]
+        v[rows] = v[c] + u / np.linalg.norm(u, axis=1, keepdims=True)
+    return eqx.tree_at(lambda q: q.v, p, jnp.asarray(v))
 
 
 if __name__ == "__main__":
