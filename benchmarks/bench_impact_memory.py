@@ -105,7 +105,8 @@ def main(argv=None) -> int:
 
 
 def _outwards(p, spec, carriers):
-    """``p`` with every API flying radially away from its carrier at 1 m/s."""
+    """``p`` with every API flying radially away from its carrier at 1 m/s (in the lab
+    frame, so that in a wall test the upper half move up: escape candidates)."""
     import equinox as eqx
     import jax.numpy as jnp
 
@@ -113,7 +114,7 @@ def _outwards(p, spec, carriers):
     for c in carriers:
         rows = slice(c + 1, c + 1 + spec.n_sim)
         u = x[rows] - x[c]
-        v[rows] = v[c] + u / np.linalg.norm(u, axis=1, keepdims=True)
+        v[rows] = u / np.linalg.norm(u, axis=1, keepdims=True)
     return eqx.tree_at(lambda q: q.v, p, jnp.asarray(v))
 
 
