@@ -9,8 +9,29 @@ states and after one observation call (``jaxdpi.scenarios.impact._observe_fn``),
 with ``--steps`` the wall time and peak after a ``run_impacts`` of that many steps. Run
 it once per code version in a fresh process, e.g. with PYTHONPATH pointing at a checkout
 of the former dense observation (whose ``_observe_fn`` takes x, v, active) and at this
-one (which takes the batched state). The agglomerates are unformed (API at their random
-insertion places): formation is not measured.
+one (which takes the batched state). The agglomerates are not formed: the API sit at
+random insertion directions, touching the carrier (formation is not measured);
+``--released`` pushes them 2 um out, flying radially outwards at 1 m/s.
+
+Measured 2026-12-20 on the 2-core CPU host under load ~13 (other jobs), JAX 0.10.1 CPU,
+``nice -n 10``, each in a fresh process; "before" = /work/main's dense observation,
+"after" = the pair-list one; peak RSS after building the states -> after observing:
+
+=====================================  ==================  ==================
+case                                   before (dense)      after (pair lists)
+=====================================  ==================  ==================
+wall, 2021 particles, B = 1            582 -> 724 MiB      582 -> 584 MiB
+pair, 4042 particles, B = 1            715 -> 1210 MiB     703 -> 703 MiB
+pair, 4042, B = 1, --released          699 -> 1236 MiB,    705 -> 705 MiB,
+  (all 4040 API escape candidates)     3.59 s per call     0.17 s per call
+wall, 2021, B = 8, --released          895 -> 1659 MiB,    836 -> 836 MiB,
+  (~half the API candidates)           4.58 s per call     0.15 s per call
+wall, 2021, B = 1, --steps 1000        peak 817 MiB,       peak 715 MiB,
+  (run_impacts ran 1500 steps)         DF 0.02723          DF 0.02723 (same)
+=====================================  ==================  ==================
+
+The dense observation costs ~37 bytes x N^2 per member (B x 4042^2: ~0.5 GiB per pair
+member, 15 GiB for a 28-member sweep group); the pair-list one adds nothing measurable.
 """
 
 from __future__ import annotations
