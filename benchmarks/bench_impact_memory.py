@@ -30,8 +30,9 @@ wall, 2021, B = 1, --steps 1000        peak 817 MiB,       peak 715 MiB,
   (run_impacts ran 1500 steps)         DF 0.02723          DF 0.02723 (same)
 =====================================  ==================  ==================
 
-The dense observation costs ~37 bytes x N^2 per member (B x 4042^2: ~0.5 GiB per pair
-member, 15 GiB for a 28-member sweep group); the pair-list one adds nothing measurable.
+The dense observation costs 25-37 bytes x N^2 per member (measured above: ~0.5 GiB per
+2 um pair member, so ~14 GiB for a 28-member sweep group); the pair-list one adds
+nothing measurable. The timings are one-off under load, for their ratio only.
 """
 
 from __future__ import annotations
