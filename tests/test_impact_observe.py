@@ -157,7 +157,9 @@ def listed_states(members, skin):
     "spec,target",
     [
         pytest.param(ag.AgglomerateSpec(factor=13), "wall", marks=pytest.mark.slow),
-        (ag.AgglomerateSpec(factor=13, method="parcel"), "wall"),
+        pytest.param(
+            ag.AgglomerateSpec(factor=13, method="parcel"), "wall", marks=pytest.mark.slow
+        ),
         (ag.AgglomerateSpec(factor=13), "agglomerate"),
         (ag.AgglomerateSpec(), "wall"),  # N = 1: 130 API
     ],

@@ -210,7 +210,9 @@ def touching_mixture(rng, n_carrier=3, n_api=300, box=120e-6):
     return x, radius
 
 
-@pytest.mark.parametrize("method,seed", [("brute", 6), ("cell", 7)])
+@pytest.mark.parametrize(
+    "method,seed", [pytest.param("brute", 6, marks=pytest.mark.slow), ("cell", 7)]
+)
 def test_pair_list_labels_match_scipy_after_a_drift(method, seed):
     """Labels from the DEM pair lists (state_edges) are scipy's components at positions
     that drifted up to skin/2 since the lists were built: the Verlet guarantee that the
