@@ -11,6 +11,7 @@ impact compiles once for both runs.
 import numpy as np
 import pytest
 
+from jaxdpi.scenarios import _impact_run
 from jaxdpi.scenarios import agglomerate as ag
 from jaxdpi.scenarios import impact as im
 
@@ -25,7 +26,7 @@ def runs():
     a = ag.form_agglomerates(SPEC, SEEDS)
     b = ag.form_agglomerates(SPEC, np.asarray(SEEDS) + im.PAIR_SEED_OFFSET)
     out = {}
-    real_drive = im.drive
+    real_drive = _impact_run.drive  # where the batched loop looks it up
     for gap in (im.ImpactSpec().escape_gap, 0.0):
         final = []
 
@@ -35,13 +36,13 @@ def runs():
             return run
 
         imp = im.ImpactSpec(target="agglomerate", escape_gap=gap, **QUICK)
-        im.drive = spy
+        _impact_run.drive = spy
         try:
             r = im.run_impacts(
                 SPEC, imp, a.api_positions, [1.0], api_b=b.api_positions, keep_positions=True
             )
         finally:
-            im.drive = real_drive
+            _impact_run.drive = real_drive
         out[gap] = (r, final[-1])
     return out
 
