@@ -205,3 +205,19 @@ def test_pair_torque_lever_is_r_minus_half_delta():
     assert np.linalg.norm(f_t) > 1e-3 * np.linalg.norm(force[i])
     np.testing.assert_allclose(torque[i], -(r[i] - delta / 2) * np.cross(n, f_t), rtol=1e-12)
     np.testing.assert_allclose(torque[j], -(r[j] - delta / 2) * np.cross(n, f_t), rtol=1e-12)
+
+
+def test_impact_spec_and_the_microscale_schema_carry_the_cap_to_the_engine():
+    from jaxdpi.cli.microscale import schema
+    from jaxdpi.scenarios import _impact_setup
+    from jaxdpi.scenarios.agglomerate import AgglomerateSpec
+    from jaxdpi.scenarios.impact import ImpactSpec
+
+    spec = AgglomerateSpec(factor=13)
+    sim = _impact_setup._impact_simulation(
+        spec, "wall", 2e-6, 2e-9, False, 1.0, tangential_cap="total"
+    )
+    assert sim.config.tangential_cap == "total"
+    with pytest.raises(ValueError, match="tangential_cap must be one of"):
+        ImpactSpec(tangential_cap="coulomb")
+    assert "tangential_cap" in schema()["impact"]

@@ -68,6 +68,13 @@ def schema():
                 gt=0,
             ),
             "wall_cohesion": Key(False, bool, "", "particle-wall van der Waals"),
+            "tangential_cap": Key(
+                "liggghts",
+                str,
+                "",
+                "Coulomb cap: 'liggghts' spring-only at mu|F_n| (authors), 'total' spring+dashpot",
+                choices=("liggghts", "total"),
+            ),
         },
         "gas": {
             "spacing": Key(0.5e-3, float, "m", "cell size (paper: 0.2e-3)", gt=0),
@@ -302,6 +309,12 @@ def _settings_json(cfg) -> dict:
     return json.loads(json.dumps(cfg))
 
 
+def _dem_config(cfg):
+    from jaxdpi.dem import DEMConfig
+
+    return DEMConfig(tangential_cap=cfg["params"]["tangential_cap"])
+
+
 def _build_pile(cfg, dose, walls, dem_params, say):
     import numpy as np
 
@@ -319,6 +332,7 @@ def _build_pile(cfg, dose, walls, dem_params, say):
         cone=cone,
         walls=walls,
         params=dem_params,
+        config=_dem_config(cfg),
         seed=cfg["run"]["seed"],
         max_settle_time=cfg["run"]["settle_time"],
         settle_window=min(0.5e-3, 0.5 * cfg["run"]["settle_time"]),
@@ -382,7 +396,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     from jaxdpi import cfd
     from jaxdpi.cfd import _diagnostics, _run, figures
     from jaxdpi.cli import config
-    from jaxdpi.dem import DEMConfig, Simulation, advise
+    from jaxdpi.dem import Simulation, advise
     from jaxdpi.geometry import ScreenHalerGeometry
     from jaxdpi.io import hdf5_fields, inhaler_results, xdmf_fields, xdmf_particles
     from jaxdpi.io.atomic import atomic_write_text
@@ -435,7 +449,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
         raise ValueError(f"--out={args.out!r} is not empty and holds no run; choose another --out")
     os.makedirs(args.out, exist_ok=True)
 
-    dem_config = DEMConfig()
+    dem_config = _dem_config(cfg)
     if os.path.exists(pile_path):
         particles, primaries, agglomerate = _load_pile(pile_path)
         say(f"[inhaler] pile read from {pile_path}")

@@ -14,6 +14,7 @@ import sys
 import time
 
 from jaxdpi.cli.config import Key, Schema
+from jaxdpi.dem.forces import TANGENTIAL_CAPS
 
 
 def _section(defaults: dict, spec: dict) -> dict[str, Key]:
@@ -134,7 +135,18 @@ def schema() -> Schema:
                 "cutoff": (float, "m", "FPF cut-off diameter", pos),
                 "escape_gap": (float, "m", "freeze lone receding API beyond this (0: off)", nonneg),
                 "settle_on_fpf": (bool, "", "also require a steady FPF to stop", {}),
-                "rolling_model": (str, "", "rolling friction model", {"choices": ("cdt", "epsd2")}),
+                "rolling_model": (
+                    str,
+                    "",
+                    "rolling friction model",
+                    {"choices": ("cdt", "epsd2", "none")},
+                ),
+                "tangential_cap": (
+                    str,
+                    "",
+                    "Coulomb cap: 'liggghts' spring-only at mu|F_n| (authors), 'total' spring+dashpot",
+                    {"choices": TANGENTIAL_CAPS},
+                ),
                 "scale_rolling": (bool, "", "scale rolling resistance with the weight", {}),
                 "api_api": (bool, "", "API-API interactions on", {}),
                 "chunk_steps": (int, "", "steps per compiled call between host checks", {"ge": 1}),

@@ -194,6 +194,7 @@ def run_impact_members(
         bool(imp.scale_rolling),
         bool(imp.api_api),
         _stiffness_key(_batch.unstack(params_batch, 0)),
+        imp.tangential_cap,
     )
     for k in _distinct_members(members, params_batch):
         check_time_step(imp.dt, members[k], _batch.unstack(params_batch, k), max_speed)

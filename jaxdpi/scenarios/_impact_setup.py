@@ -14,6 +14,7 @@ import numpy as np
 
 from jaxdpi import metrics
 from jaxdpi.dem import DEMConfig, DEMParams, PlaneWall, Simulation
+from jaxdpi.dem.forces import TANGENTIAL_CAPS
 from jaxdpi.dem.particles import Particles
 from jaxdpi.scenarios import _batch
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, agglomerate_particles, formation_params
@@ -44,6 +45,9 @@ class ImpactSpec:
         settle_on_fpf: also require a steady FPF to stop (released API keep meeting and
             re-clustering for 100+ us after the DF is fixed, which lowers FPF slowly).
         rolling_model, scale_rolling: :class:`DEMConfig` rolling options (diagnostics).
+        tangential_cap: :class:`DEMConfig` Coulomb limit of the tangential force:
+            'liggghts' (the authors' spring-only cap at mu |F_n|, default) or 'total'
+            (spring + dashpot capped at mu max(F_n, 0); docs/physics.md §2).
         api_api: API-API interactions on (False: a diagnostic that removes API-API
             collisions and cohesion).
         chunk_steps: steps per compiled call between host checks. Under ``vmap`` the
@@ -69,6 +73,7 @@ class ImpactSpec:
     settle_on_fpf: bool = False
     rolling_model: str = "cdt"
     scale_rolling: bool = True
+    tangential_cap: str = "liggghts"
     api_api: bool = True
     chunk_steps: int = 200
 
@@ -85,6 +90,10 @@ class ImpactSpec:
         if int(self.settle_checks) < 1:
             raise ValueError(f"settle_checks must be >= 1, got {self.settle_checks}")
         metrics.check_cutoff(self.cutoff)
+        if self.tangential_cap not in TANGENTIAL_CAPS:
+            raise ValueError(
+                f"tangential_cap must be one of {TANGENTIAL_CAPS}, got {self.tangential_cap!r}"
+            )
 
     @property
     def name(self) -> str:
@@ -150,6 +159,7 @@ def _impact_simulation(
     scale_rolling: bool = True,
     api_api: bool = True,
     stiffness: tuple | None = None,
+    tangential_cap: str = "liggghts",
 ) -> Simulation:
     # Cached per layout so repeated calls (seeds, speeds, resumed sweeps) reuse the
     # compiled programs. ``stiffness`` (see _stiffness_key) gives the moduli the time
@@ -186,6 +196,7 @@ def _impact_simulation(
             skin=skin,
             rolling_model=rolling_model,
             scale_rolling=scale_rolling,
+            tangential_cap=tangential_cap,
             interactions=((0, 0), (0, 1), (1, 1)) if api_api else ((0, 0), (0, 1)),
         ),
         dt=dt,
