@@ -12,6 +12,7 @@ import types
 import h5py
 import numpy as np
 import pytest
+from interrupts import interrupting
 
 from jaxdpi.cli import main
 from jaxdpi.dem import DEMParams
@@ -43,21 +44,6 @@ def unformed(seeds):
             for s in seeds
         ]
     )
-
-
-def interrupting(after: int):
-    """A Progress whose ``after``-th update (after that chunk's checkpoint) is a Ctrl-C."""
-
-    class Bar(Progress):
-        calls = 0
-
-        def update(self, done):
-            super().update(done)
-            Bar.calls += 1
-            if Bar.calls == after:
-                raise KeyboardInterrupt
-
-    return Bar
 
 
 def impacts(**kw):

@@ -15,12 +15,12 @@ import shutil
 
 import numpy as np
 import pytest
+from interrupts import interrupting
 
 from jaxdpi.cli import main
 from jaxdpi.io.sweep_results import read_sweep
-from jaxdpi.runner import Progress
+from jaxdpi.scenarios import _impact_run
 from jaxdpi.scenarios import agglomerate as ag
-from jaxdpi.scenarios import impact as im
 
 # The batch of test_microscale_resume.py (layout, run control, two speeds): in one
 # pytest process the two tests share the compiled programs.
@@ -48,21 +48,6 @@ def unformed(spec, seeds, *args, **kwargs):
         for r in rng
     ]
     return ag.Formed(api_positions=np.stack(x), **{f: None for f in ag.Formed._fields[1:]})
-
-
-def interrupting(after: int):
-    """A Progress whose ``after``-th update (after that chunk's checkpoint) is a Ctrl-C."""
-
-    class Bar(Progress):
-        calls = 0
-
-        def update(self, done):
-            super().update(done)
-            Bar.calls += 1
-            if Bar.calls == after:
-                raise KeyboardInterrupt
-
-    return Bar
 
 
 def sweep_argv(folder, out, a=1e-19):
@@ -101,7 +86,7 @@ def interrupted(tmp_path_factory, reference):
     err = io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stderr(err):
         mp.setattr(ag, "form_agglomerates", unformed)
-        mp.setattr(im, "Progress", interrupting(2))
+        mp.setattr(_impact_run, "Progress", interrupting(2))  # where the loop looks it up
         rc = main(sweep_argv(folder, folder / "out"))
     return folder, folder / "out", rc, err.getvalue().strip().splitlines()[-1]
 

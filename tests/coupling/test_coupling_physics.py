@@ -188,6 +188,24 @@ def _eps_at(setup, st):
     return float(ip.sample(ip.stencil(cfg, ip.CENTRES, st.dem.particles.x), st.gas.eps)[0])
 
 
+def _wen_yu_terminal_speed(diameter, eps, load):
+    """Speed [m/s] at which the Wen-Yu drag on a sphere at gas fraction eps equals load [N]
+    (the exact root, scipy brentq)."""
+
+    def balance(v):
+        beta = drag.drag_coefficient(
+            "wen_yu",
+            jnp.asarray([diameter]),
+            jnp.asarray([eps]),
+            jnp.asarray([[0, 0, v]]),
+            RHO_AIR,
+            NU_AIR,
+        )[0]
+        return float(beta) * v - load
+
+    return brentq(balance, 1e-8, 10.0, xtol=1e-14)
+
+
 @pytest.mark.parametrize(
     "diameter,dt_gas,substeps,n_steps", [(70e-6, 2.5e-3, 10, 100), (5e-6, 1e-5, 10, 150)]
 )
@@ -202,21 +220,7 @@ def test_terminal_settling_velocity(diameter, dt_gas, substeps, n_steps):
     st, hist = _run_history(setup, cs.init_state(setup, dem), n_steps)
     eps = _eps_at(setup, st)
     m = 1520.0 * 4 / 3 * np.pi * r**3
-
-    def balance(v):
-        beta = float(
-            drag.drag_coefficient(
-                "wen_yu",
-                jnp.asarray([diameter]),
-                jnp.asarray([eps]),
-                jnp.asarray([[0, 0, v]]),
-                RHO_AIR,
-                NU_AIR,
-            )[0]
-        )
-        return beta * v - m * 9.81
-
-    v_t = brentq(balance, 1e-8, 10.0)
+    v_t = _wen_yu_terminal_speed(diameter, eps, m * 9.81)
     assert -hist[-1, 2] == pytest.approx(v_t, rel=1e-2)
     assert abs(hist[-1, 2] - hist[-2, 2]) < 1e-4 * v_t  # steady
 
@@ -256,23 +260,8 @@ def test_terminal_settling_velocity_with_buoyancy():
     volume = 4 / 3 * np.pi * r**3
     apparent_weight = (1520.0 - RHO_AIR) * volume * 9.81
 
-    def speed(load):
-        def balance(v):
-            beta = float(
-                drag.drag_coefficient(
-                    "wen_yu",
-                    jnp.asarray([diameter]),
-                    jnp.asarray([eps]),
-                    jnp.asarray([[0, 0, v]]),
-                    RHO_AIR,
-                    NU_AIR,
-                )[0]
-            )
-            return beta * v - load
-
-        return brentq(balance, 1e-8, 10.0, xtol=1e-14)
-
-    v_t, v_no_buoyancy = speed(apparent_weight), speed(1520.0 * volume * 9.81)
+    v_t = _wen_yu_terminal_speed(diameter, eps, apparent_weight)
+    v_no_buoyancy = _wen_yu_terminal_speed(diameter, eps, 1520.0 * volume * 9.81)
     # The two speeds differ by 8e-4 relative; the simulated speed must resolve that:
     # within 5 % of the difference (measured 1.3 %, the remaining transient after
     # 12.5 relaxation times, e^-12.5 = 4e-6 relative).
