@@ -7,7 +7,7 @@ against the normal speed, one colour per coarsening factor. A hand-made results 
 
 import numpy as np
 
-from jaxdpi import plot
+from jaxdpi.plot import microscale as plot
 
 SPEEDS = np.array([0.25, 0.5, 1.0])
 

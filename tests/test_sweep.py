@@ -286,6 +286,7 @@ def test_a_batched_group_equals_smaller_batches_of_its_points(cli_run):
     assert batched[1]["df"] > 0
 
 
+@pytest.mark.slow  # 63 s in a fresh subprocess (two forced devices compile everything anew)
 def test_sharding_over_two_devices_gives_the_one_device_results():
     """Two CPU devices forced with XLA_FLAGS; three members (so one padding member) of
     mixed Hamaker constants, sharded and not, in one subprocess. The API positions are
