@@ -18,24 +18,24 @@ the wall time and the machine).
 0.001-0.5 um from the carrier, no damping, 0.7 ms) and with jaxdpi's shortened one
 and compares contact statistics and the wall-90 DF at two speeds.
 
-Recorded results (2-core x86_64 CPU shared with other jobs, load average 7-16, JAX
-0.10.1 CPU, float64). The full mode was run on 2026-12-13 in two parts: N = 1 with the
-former stopping rule (2 checks / 20 us; 426 + 822 + 2933 + 1331 s for the four panels),
-N = 10 and 26 with the current one (``--factors 10 26``, 895 s for all eight points);
-``--combine`` made ``experiments/results/fig4_full/{table.md,fig4_df.png}`` from the
-two results files stored there. DF mean +- std over 10 seeds::
+Recorded results: the full mode was rerun on 2026-12-20 with one code version (commit
+eab101d, all 12 points, resumed twice; 7121 s summed over the points on the shared 2-core
+CPU at load 3-15, JAX 0.10.1 CPU, float64). Results, table, figure and log are in
+``experiments/results/fig4_full/``; ``results.h5`` has sha256
+8fd23142e4ef9856bb2b25733056b3ed687d09f13f1b6e358ae5661ad69307c8. DF mean +- std over
+10 seeds::
 
     test     N   v=0.2          0.4            0.6            0.8            1.0
-    wall 90  1   0.011+-0.004   0.100+-0.046   0.286+-0.032   0.503+-0.041   0.691+-0.033
-    wall 90  10  0.062+-0.090   0.292+-0.113   0.400+-0.141   0.400+-0.145   0.515+-0.154
+    wall 90  1   0.011+-0.004   0.100+-0.046   0.286+-0.032   0.497+-0.037   0.697+-0.030
+    wall 90  10  0.062+-0.090   0.300+-0.121   0.400+-0.141   0.400+-0.145   0.515+-0.154
     wall 90  26  0.100+-0.161   0.340+-0.128   0.440+-0.150   0.460+-0.128   0.520+-0.160
-    wall 45  1   0.010+-0.005   0.104+-0.050   0.288+-0.033   0.521+-0.062   0.688+-0.031
+    wall 45  1   0.010+-0.005   0.104+-0.050   0.288+-0.034   0.515+-0.060   0.690+-0.038
     wall 45  10  0.062+-0.046   0.331+-0.119   0.438+-0.129   0.492+-0.115   0.569+-0.110
     wall 45  26  0.120+-0.160   0.380+-0.140   0.460+-0.201   0.500+-0.161   0.540+-0.201
-    agg 90   1   0.025+-0.012   0.177+-0.064   0.311+-0.057   0.477+-0.057   0.663+-0.069
+    agg 90   1   0.025+-0.012   0.177+-0.064   0.312+-0.056   0.478+-0.057   0.666+-0.055
     agg 90   10  0.162+-0.077   0.281+-0.091   0.400+-0.079   0.442+-0.075   0.554+-0.081
     agg 90   26  0.150+-0.102   0.300+-0.161   0.400+-0.126   0.440+-0.120   0.490+-0.122
-    agg 45   1   0.024+-0.015   0.152+-0.045   0.268+-0.056   0.382+-0.062   0.560+-0.095
+    agg 45   1   0.024+-0.015   0.152+-0.045   0.267+-0.057   0.384+-0.061   0.560+-0.094
     agg 45   10  0.177+-0.062   0.369+-0.085   0.446+-0.106   0.488+-0.099   0.604+-0.073
     agg 45   26  0.200+-0.100   0.400+-0.126   0.450+-0.120   0.500+-0.126   0.520+-0.117
 
