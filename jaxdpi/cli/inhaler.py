@@ -34,6 +34,7 @@ def schema():
     """The inhaler configuration schema (``--config FILE.toml``; flags override it)."""
     from jaxdpi.cli import gas as gas_cli
     from jaxdpi.cli.config import Key
+    from jaxdpi.dem.forces import TANGENTIAL_CAPS
 
     return {
         "dose": {
@@ -73,7 +74,7 @@ def schema():
                 str,
                 "",
                 "Coulomb cap: 'liggghts' spring-only at mu|F_n| (authors), 'total' spring+dashpot",
-                choices=("liggghts", "total"),
+                choices=TANGENTIAL_CAPS,
             ),
         },
         "gas": {
