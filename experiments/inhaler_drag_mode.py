@@ -26,7 +26,9 @@ import numpy as np
 from jaxdpi import materials as mat
 from jaxdpi.cli import inhaler as cli
 from jaxdpi.dem import Simulation, advise
+from jaxdpi.dem.chunks import rebuild_host
 from jaxdpi.geometry import ScreenHalerGeometry
+from jaxdpi.runner.dem import list_sizes, with_list_sizes
 from jaxdpi.scenarios import inhaler as inh
 
 MODES = ("held", "substep")
@@ -53,6 +55,21 @@ def _stats(d: np.ndarray) -> tuple[float, float]:
         return math.nan, math.nan
     n = np.linalg.norm(d, axis=1)
     return float(n.max()), float(np.sqrt(np.mean(n**2)))
+
+
+def _grown(state: inh.InhalerState, walls, factor: int) -> inh.InhalerState:
+    """``state`` with its pair lists ``factor`` x larger, wall lists one slot per particle,
+    rebuilt (host side). The coupled block rebuilds its lists in-jit but cannot grow them,
+    and the flow moves the pile far from its settled contacts."""
+    dem = state.coupled.dem
+    n = dem.particles.x.shape[0]
+    sizes = list_sizes(dem)
+    sizes = {
+        "pair_lists": [[factor * c + 16, p] for c, p in sizes["pair_lists"]],
+        "wall_lists": [max(c, n) for c in sizes["wall_lists"]],
+    }
+    dem = rebuild_host(walls, with_list_sizes(dem, sizes))
+    return eqx.tree_at(lambda s: s.coupled.dem, state, dem)
 
 
 def compare(a: dict, b: dict, x0: np.ndarray, species: np.ndarray) -> dict:
@@ -119,14 +136,19 @@ def main(argv=None) -> int:
             dt=float(setup.dt_dem),
             overlap_tolerance=0.05,
         )
-        state = inh.init_state(setup, sim.init_state(), primaries)
+        state = _grown(inh.init_state(setup, sim.init_state(), primaries), walls, 4)
         advance = eqx.filter_jit(lambda s, setup=setup, n=per_chunk: inh.advance(setup, rec, s, n))
         snaps[mode] = []
         t0 = time.perf_counter()
         for k in range(n_chunks):
-            state = advance(state)
-            if bool(state.coupled.dem.overflow):
-                raise RuntimeError(f"[{mode}] neighbour list overflow in chunk {k}")
+            new = advance(state)
+            while bool(new.coupled.dem.overflow):  # redo the chunk with larger lists
+                state = _grown(state, walls, 2)
+                print(
+                    f"[{mode}] list overflow in chunk {k + 1}: now {list_sizes(state.coupled.dem)}"
+                )
+                new = advance(state)
+            state = new
             snaps[mode].append(_snapshot(state))
             print(
                 f"[{mode}] chunk {k + 1}/{n_chunks}: t = {snaps[mode][-1]['t'] * 1e3:.3f} ms, "
