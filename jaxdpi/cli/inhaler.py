@@ -404,7 +404,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     from jaxdpi.io.checkpoint import CheckpointError, SettingsDiffer
     from jaxdpi.io.describe import provenance
     from jaxdpi.runner import Checkpoint, Progress, drive
-    from jaxdpi.runner.dem import list_sizes, with_list_sizes
+    from jaxdpi.runner.dem import grown_after_overflow, list_sizes, with_list_sizes
     from jaxdpi.scenarios import inhaler as inh
 
     if getattr(args, "compare", None):
@@ -512,11 +512,15 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
 
     def advance_chunk(s):
         out = compiled(s)
-        if bool(out.coupled.dem.overflow):
-            raise RuntimeError(
-                "a neighbour list overflowed during the chunk (contacts would be lost); "
-                "rerun with --resume (lists are regrown from the last checkpoint)"
+        while bool(out.coupled.dem.overflow):
+            # An in-jit rebuild dropped pairs: enlarge the lists and redo this chunk from
+            # its start (one recompilation); the checkpoint then records the new sizes.
+            dem = grown_after_overflow(s.coupled.dem, out.coupled.dem)
+            s = eqx.tree_at(lambda q: q.coupled.dem, s, dem)
+            say(
+                f"[inhaler] a neighbour list overflowed; lists grown to {list_sizes(dem)}, chunk redone"
             )
+            out = compiled(s)
         return out
 
     last = {}

@@ -16,6 +16,7 @@ import math
 from functools import partial
 
 import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 
 from jaxdpi.dem.neighbors import resize_wall_list
@@ -50,6 +51,64 @@ def with_list_sizes(state, sizes: dict, batched: bool = False):
         for wl, c in zip(state.wall_lists, walls)
     )
     return eqx.tree_at(lambda s: (s.pair_lists, s.wall_lists), state, (lists, wall_lists))
+
+
+def grown_after_overflow(before, after, growth: float = 1.5):
+    """``before`` with lists large enough for what a compiled stretch from it needed.
+
+    A compiled loop that rebuilds its lists in-jit (the coupled inhaler block) cannot
+    enlarge them: when a build finds more pairs than a list holds it drops them and sets
+    the sticky ``overflow`` flag. The host then restarts the stretch from ``before`` (the
+    state it started from) with the lists this returns.
+
+    Each list read from ``after`` (the overflowed result) is sized ``growth`` x what its
+    last build counted (``count``, and ``max_occupancy`` for a cell list's per-cell
+    slots) when that exceeds the list; a list whose last build fitted keeps its size.
+    When no list shows the excess (an earlier build overflowed, the later ones fitted)
+    every list doubles. No list shrinks, and none grows past every possible pair (wall
+    lists: one slot per particle). Contents and contact histories of ``before`` are kept (only padding
+    is added), so the restarted stretch equals one that had the larger lists from the
+    start.
+
+    Args:
+        before, after: DEMStates (unbatched) with the same lists.
+        growth: factor > 1 over the counted need.
+    Returns:
+        ``before`` with resized lists and ``overflow`` cleared.
+    """
+    if not growth > 1.0:
+        raise ValueError(f"growth must be > 1, got {growth!r}")
+    n = before.particles.x.shape[-2]
+    sizes = list_sizes(before)
+    short = False
+    for k, pl in enumerate(after.pair_lists):
+        capacity, per_cell = sizes["pair_lists"][k]
+        count, occupancy = int(pl.count), int(pl.max_occupancy)
+        most = pl.query.shape[0] * pl.target.shape[0]
+        most = most // 2 + 1 if pl.half else most
+        if count > capacity:
+            sizes["pair_lists"][k][0] = max(capacity, min(math.ceil(growth * count), most))
+            short = True
+        if pl.method == "cell" and occupancy > per_cell:
+            sizes["pair_lists"][k][1] = math.ceil(growth * occupancy)
+            short = True
+    for k, wl in enumerate(after.wall_lists):
+        if int(wl.count) > sizes["wall_lists"][k]:
+            sizes["wall_lists"][k] = max(
+                sizes["wall_lists"][k], min(math.ceil(growth * int(wl.count)), n)
+            )
+            short = True
+    if not short:  # the overflow is not visible in the last builds' counts
+        for k, pl in enumerate(after.pair_lists):
+            most = pl.query.shape[0] * pl.target.shape[0]
+            most = most // 2 + 1 if pl.half else most
+            capacity = sizes["pair_lists"][k][0]
+            sizes["pair_lists"][k][0] = max(capacity, min(2 * capacity, most))
+            if pl.method == "cell":
+                sizes["pair_lists"][k][1] *= 2
+        sizes["wall_lists"] = [max(c, min(2 * c, n)) for c in sizes["wall_lists"]]
+    grown = with_list_sizes(before, sizes)
+    return eqx.tree_at(lambda s: s.overflow, grown, jnp.zeros_like(before.overflow))
 
 
 def run_dem(

@@ -1,0 +1,113 @@
+"""Lists grown after an in-jit overflow (``runner.dem.grown_after_overflow``): the
+inhaler's coupled chunk is redone from its start with lists sized from what its builds
+counted, and the padding changes no force."""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxdpi.dem import DEMConfig, Simulation, make_particles
+from jaxdpi.dem.params import DEMParams
+from jaxdpi.dem.walls import PlaneWall
+from jaxdpi.runner.dem import grown_after_overflow, list_sizes
+
+
+def _state():
+    """A carrier above a wall with 12 API 5 nm off its surface at the icosahedron's
+    vertices, and two API 5 nm apart (listed pairs, none overlapping)."""
+    phi = (1 + 5**0.5) / 2
+    ico = np.array(
+        [[0, s1, s2 * phi] for s1 in (-1, 1) for s2 in (-1, 1)]
+        + [[s1, s2 * phi, 0] for s1 in (-1, 1) for s2 in (-1, 1)]
+        + [[s2 * phi, 0, s1] for s1 in (-1, 1) for s2 in (-1, 1)],
+        dtype=float,
+    )
+    ico /= np.linalg.norm(ico, axis=1, keepdims=True)
+    centre = np.array([0.0, 0.0, 60e-6])
+    pair = [[100e-6, 0, 60e-6], [100e-6 + 5e-6 + 5e-9, 0, 60e-6]]  # a listed API-API pair
+    x = np.vstack([centre, centre + (37.5e-6 + 5e-9) * ico, pair])
+    p = make_particles(
+        x, [35e-6] + [2.5e-6] * 14, density=1520.0, species=[0] + [1] * 14, v=np.zeros((15, 3))
+    )
+    sim = Simulation(
+        p,
+        DEMParams.create(gravity=(0, 0, 0)),
+        walls=(PlaneWall([0, 0, 0], [0, 0, 1]),),
+        config=DEMConfig(),
+        dt=2e-9,
+    )
+    return sim, sim.init_state()
+
+
+def _with_counts(state, pair_counts, wall_counts, occupancy=None):
+    """``state`` as a stretch that overflowed would leave it: counts past the lists."""
+    lists = tuple(
+        eqx.tree_at(lambda q: q.count, pl, jnp.asarray(c, jnp.int32))
+        for pl, c in zip(state.pair_lists, pair_counts)
+    )
+    if occupancy is not None:
+        lists = tuple(
+            eqx.tree_at(lambda q: q.max_occupancy, pl, jnp.asarray(o, jnp.int32))
+            for pl, o in zip(lists, occupancy)
+        )
+    walls = tuple(
+        eqx.tree_at(lambda q: q.count, wl, jnp.asarray(c, jnp.int32))
+        for wl, c in zip(state.wall_lists, wall_counts)
+    )
+    return eqx.tree_at(
+        lambda s: (s.pair_lists, s.wall_lists, s.overflow), state, (lists, walls, jnp.asarray(True))
+    )
+
+
+def test_lists_grow_to_one_and_a_half_times_the_counted_need_and_keep_their_contents():
+    sim, before = _state()
+    sizes = list_sizes(before)
+    api_api = sizes["pair_lists"][1][0]
+    after = _with_counts(before, [0, api_api + 10], [0])
+    grown = grown_after_overflow(before, after)
+    new = list_sizes(grown)
+    assert new["pair_lists"][1][0] == int(np.ceil(1.5 * (api_api + 10)))
+    assert new["pair_lists"][0] == sizes["pair_lists"][0]  # its last build fitted
+    assert new["wall_lists"] == sizes["wall_lists"]
+    assert not bool(grown.overflow)
+    old, big = before.pair_lists[1], grown.pair_lists[1]
+    assert int(old.count) == 1  # a real pair, carried into the larger list
+    np.testing.assert_array_equal(np.asarray(big.i[:api_api]), np.asarray(old.i))
+    assert np.all(np.asarray(big.i[api_api:]) == 15)  # padding: the empty-slot sentinel
+    # contents and histories kept, padding adds nothing: forces equal to the last bit
+    ref = sim._refresh(sim.params, sim.config, sim.walls, before, sim.dt)
+    got = sim._refresh(sim.params, sim.config, sim.walls, grown, sim.dt)
+    assert np.abs(np.asarray(ref.force)).max() > 0
+    np.testing.assert_array_equal(np.asarray(got.force), np.asarray(ref.force))
+    np.testing.assert_array_equal(np.asarray(got.torque), np.asarray(ref.torque))
+
+
+def test_no_list_shrinks_or_grows_past_every_possible_partner():
+    _, before = _state()
+    sizes = list_sizes(before)
+    after = _with_counts(
+        before, [sizes["pair_lists"][0][0] + 100, 0], [sizes["wall_lists"][0] + 100]
+    )
+    new = list_sizes(grown_after_overflow(before, after))
+    # carrier-API: 14 possible pairs, fewer than the list already holds; wall: 15 particles
+    assert new["pair_lists"][0][0] == max(sizes["pair_lists"][0][0], 14)
+    assert new["wall_lists"] == [max(sizes["wall_lists"][0], 15)]
+
+
+def test_an_overflow_the_last_build_does_not_show_doubles_every_list():
+    _, before = _state()
+    sizes = list_sizes(before)
+    grown = grown_after_overflow(before, _with_counts(before, [0, 0], [0]))
+    new = list_sizes(grown)
+    for (c0, p0), (c1, p1), pl in zip(sizes["pair_lists"], new["pair_lists"], before.pair_lists):
+        most = pl.query.shape[0] * pl.target.shape[0]
+        assert c1 == max(c0, min(2 * c0, most // 2 + 1 if pl.half else most))
+        assert p1 == (2 * p0 if pl.method == "cell" else p0)
+    assert new["wall_lists"] == [max(c, min(2 * c, 15)) for c in sizes["wall_lists"]]
+
+
+def test_growth_factor_must_exceed_one():
+    _, before = _state()
+    with pytest.raises(ValueError, match="growth must be > 1"):
+        grown_after_overflow(before, before, growth=1.0)
