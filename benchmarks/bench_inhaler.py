@@ -32,7 +32,8 @@ dose, at x = 39 mm on the tube floor; not settled) is timed for ``--paper-steps`
 steps of the coupled block at growing sizes (``--paper-sizes`` particles, capped at the
 case's own count). The DEM cost of the full case is extrapolated from the two largest
 sizes by a power law in the particle count, for 0.07 s simulated at the advisor's DEM
-step for the real stiffness (1e9 Pa) and the softened one (1e7 Pa, the CLI default);
+step for the real stiffness (1e9 Pa) and a strongly softened one (1e7 Pa; the CLI
+default, 3e8 Pa, is not projected here);
 gas (``cfd.step`` on the ``--paper-spacing`` grid at the gas scheme's own stable Δt_CFD for
 a run to 0.07 s; the authors' implicit 1e-5 s is beyond the explicit scheme's limit) and
 coupling (measured at each size, extrapolated linearly in the particle count) are added.
@@ -66,7 +67,7 @@ from jaxdpi.scenarios import inhaler as inh
 
 PAPER_TIME = 0.07  # s simulated (paper)
 PAPER_DT_CFD = 1e-5  # s (authors, implicit PISO); ours is the explicit scheme's own step
-STIFFNESS = {"E1e9": 1e9, "E1e7": 1e7}  # real, softened (CLI default young_sim)
+STIFFNESS = {"E1e9": 1e9, "E1e7": 1e7}  # real, strongly softened (CLI default: 3e8)
 
 
 def _parse(argv):
