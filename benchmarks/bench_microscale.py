@@ -29,7 +29,7 @@ from jaxdpi.scenarios import _batch
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates, formation_params
 from jaxdpi.scenarios.impact import (
     ImpactSpec,
-    _impact_simulation,
+    impact_simulation,
     run_impacts,
     wall_impact_particles,
 )
@@ -74,17 +74,7 @@ def main(argv=None):
         for v in speeds
     ]
     b = len(members)
-    sim = _impact_simulation(
-        spec,
-        "wall",
-        float(imp.skin),
-        float(imp.dt),
-        False,
-        1.0,
-        imp.rolling_model,
-        imp.scale_rolling,
-        imp.api_api,
-    )
+    sim = impact_simulation(spec, imp)  # wall, the microscale default settings
     pb = broadcast_params(params, b)
     states = _batch.init_batch(sim, members, pb)
     jax.block_until_ready(sim.run_batch(states, 200, pb).particles.x)  # compile

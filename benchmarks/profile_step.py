@@ -37,7 +37,7 @@ import numpy as np
 from jaxdpi.dem import broadcast_params, integrate
 from jaxdpi.scenarios import _batch
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates, formation_params
-from jaxdpi.scenarios.impact import ImpactSpec, _impact_simulation, wall_impact_particles
+from jaxdpi.scenarios.impact import ImpactSpec, impact_simulation, wall_impact_particles
 
 
 def pack(states, members: int, n: int):
@@ -154,17 +154,7 @@ def main(argv=None):
         wall_impact_particles(spec, imp, formed.api_positions[k % 10], speeds[(k // 10) % 5])
         for k in range(args.members)
     ]
-    sim = _impact_simulation(
-        spec,
-        "wall",
-        float(imp.skin),
-        float(imp.dt),
-        False,
-        1.0,
-        imp.rolling_model,
-        imp.scale_rolling,
-        imp.api_api,
-    )
+    sim = impact_simulation(spec, imp)  # wall, the microscale default settings
     states = _batch.init_batch(sim, members, broadcast_params(params, args.members))
     n = members[0].x.shape[0]
     packed = pack(states, args.members, n)

@@ -24,9 +24,9 @@ from jaxdpi.scenarios import _batch
 from jaxdpi.scenarios._impact_observe import _observe_fn
 from jaxdpi.scenarios._impact_setup import (
     ImpactSpec,
-    _impact_simulation,
     _stiffness_key,
     check_speeds,
+    impact_simulation,
     pair_impact_particles,
     wall_impact_particles,
 )
@@ -183,19 +183,7 @@ def run_impact_members(
         / np.sin(np.deg2rad(imp.angle_deg))
     )
     max_speed = float(np.ceil(v_rel * 10) / 10)
-    sim = _impact_simulation(
-        spec,
-        imp.target,
-        float(imp.skin),
-        float(imp.dt),
-        bool(imp.wall_cohesion),
-        max_speed,
-        imp.rolling_model,
-        bool(imp.scale_rolling),
-        bool(imp.api_api),
-        _stiffness_key(_batch.unstack(params_batch, 0)),
-        imp.tangential_cap,
-    )
+    sim = impact_simulation(spec, imp, max_speed, _stiffness_key(_batch.unstack(params_batch, 0)))
     for k in _distinct_members(members, params_batch):
         check_time_step(imp.dt, members[k], _batch.unstack(params_batch, k), max_speed)
     n_pad = shard.padding(b, mesh)

@@ -204,6 +204,27 @@ def _impact_simulation(
     )
 
 
+def impact_simulation(
+    spec: AgglomerateSpec, imp: ImpactSpec, max_speed: float = 1.0, stiffness: tuple | None = None
+) -> Simulation:
+    """The (cached) batch Simulation for ``imp``'s target, skin, dt, wall cohesion and
+    contact model, time step checked up to ``max_speed`` (m/s); ``stiffness`` as in
+    :func:`_impact_simulation` (None: the paper's moduli)."""
+    return _impact_simulation(
+        spec,
+        imp.target,
+        float(imp.skin),
+        float(imp.dt),
+        bool(imp.wall_cohesion),
+        float(max_speed),
+        imp.rolling_model,
+        bool(imp.scale_rolling),
+        bool(imp.api_api),
+        stiffness,
+        imp.tangential_cap,
+    )
+
+
 def _stiffness_key(params: DEMParams) -> tuple:
     """Hashable (young, young_wall, poisson, poisson_wall) of concrete params."""
     return (

@@ -65,6 +65,7 @@ from jaxdpi.scenarios._impact_setup import (
     _stiffness_key,
     carrier_indices,
     check_speeds,
+    impact_simulation,
     pair_impact_particles,
     wall_impact_particles,
 )
@@ -81,6 +82,7 @@ __all__ = [
     "run_impacts",
     "wall_impact_particles",
     "_impact_simulation",
+    "impact_simulation",
     "_observe_fn",
     "_stiffness_key",
 ]
