@@ -146,6 +146,11 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.members < 1 or args.steps < 1:
         ap.error("--members and --steps must be >= 1")
+    if args.trace:
+        try:
+            import xprof  # noqa: F401
+        except ImportError:
+            ap.error("--trace needs the xprof package (pip install xprof)")
 
     spec, imp, params = AgglomerateSpec(), ImpactSpec(), formation_params()
     formed = form_agglomerates(spec, range(10))
