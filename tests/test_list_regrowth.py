@@ -13,9 +13,8 @@ from jaxdpi.dem.walls import PlaneWall
 from jaxdpi.runner.dem import grown_after_overflow, list_sizes
 
 
-def _state():
-    """A carrier above a wall with 12 API 5 nm off its surface at the icosahedron's
-    vertices, and two API 5 nm apart (listed pairs, none overlapping)."""
+def _icosahedron():
+    """(12, 3) unit vectors to the vertices of an icosahedron."""
     phi = (1 + 5**0.5) / 2
     ico = np.array(
         [[0, s1, s2 * phi] for s1 in (-1, 1) for s2 in (-1, 1)]
@@ -23,7 +22,13 @@ def _state():
         + [[s2 * phi, 0, s1] for s1 in (-1, 1) for s2 in (-1, 1)],
         dtype=float,
     )
-    ico /= np.linalg.norm(ico, axis=1, keepdims=True)
+    return ico / np.linalg.norm(ico, axis=1, keepdims=True)
+
+
+def _state():
+    """A carrier above a wall with 12 API 5 nm off its surface at the icosahedron's
+    vertices, and two API 5 nm apart (listed pairs, none overlapping)."""
+    ico = _icosahedron()
     centre = np.array([0.0, 0.0, 60e-6])
     pair = [[100e-6, 0, 60e-6], [100e-6 + 5e-6 + 5e-9, 0, 60e-6]]  # a listed API-API pair
     x = np.vstack([centre, centre + (37.5e-6 + 5e-9) * ico, pair])
@@ -111,3 +116,50 @@ def test_growth_factor_must_exceed_one():
     _, before = _state()
     with pytest.raises(ValueError, match="growth must be > 1"):
         grown_after_overflow(before, before, growth=1.0)
+
+
+def _impacting(skin):
+    """The carrier of :func:`_state` with its 12 API, 1.5 µm above the wall and falling at
+    5 m/s, under cohesion: the API are pulled onto the carrier, the carrier hits the wall
+    (after ~150 steps) and bounces, and every list is rebuilt many times on the way
+    (every ~25 steps at skin 0.5 µm, ~250 at 5 µm)."""
+    centre = np.array([0.0, 0.0, 36.5e-6])
+    x = np.vstack([centre, centre + (37.5e-6 + 5e-9) * _icosahedron()])
+    q = make_particles(
+        x,
+        [35e-6] + [2.5e-6] * 12,
+        density=1520.0,
+        species=[0] + [1] * 12,
+        v=np.tile([0.0, 0.0, -5.0], (13, 1)),
+    )
+    s = Simulation(
+        q,
+        DEMParams.create(gravity=(0, 0, 0)),
+        walls=(PlaneWall([0, 0, 0], [0, 0, 1]),),
+        config=DEMConfig(skin=skin),
+        dt=2e-9,
+    )
+    return s, s.init_state()
+
+
+def test_the_skin_changes_only_when_lists_are_rebuilt_not_the_trajectory():
+    """The inhaler's 5 µm skin (``[coupling] dem_skin``) against the 0.5 µm default: the
+    same cohesive impact with in-loop rebuilds (``integrate.rollout``) gives the same
+    positions and velocities to round-off. Independent reference: the thin-skin run,
+    whose lists hold fewer empty slots but the same contacts. (The pairs keep their
+    order in the lists, so the sums run in the same order and agree bit for bit.)"""
+    from jaxdpi.dem.integrate import rollout
+
+    finals = {}
+    for skin in (0.5e-6, 5e-6):
+        sim, state = _impacting(skin)
+        out = rollout(sim.params, sim.config, sim.walls, state, 600, sim.dt)
+        assert not bool(out.overflow)
+        finals[skin] = out
+    thin, thick = finals[0.5e-6], finals[5e-6]
+    # The carrier reached the wall and bounced: the case tests contacts, not free flight.
+    assert float(thin.particles.v[0, 2]) > 0.0
+    for name in ("x", "v", "omega"):
+        np.testing.assert_array_equal(getattr(thick.particles, name), getattr(thin.particles, name))
+    np.testing.assert_array_equal(thick.force, thin.force)
+    assert thin.step == thick.step == 600

@@ -79,11 +79,17 @@ def schema():
         },
         "gas": {
             "spacing": Key(0.5e-3, float, "m", "cell size (paper: 0.2e-3)", gt=0),
-            "flow_lpm": Key(70.0, float, "L/min", "plateau flow", gt=0),
+            # The built-in default compresses the inhalation (README, INHALER_NOTES.md): the
+            # flow the paper's ramp reaches at 0.07 s (70 L/min x 0.07/0.2), in 2 ms.
+            "flow_lpm": Key(
+                24.5, float, "L/min", "plateau flow (paper: 70, reached at t_ramp = 0.2)", gt=0
+            ),
             "ramp_rate": Key(
                 None, float | None, "m/s^2", "inlet ramp rate (default: plateau at t_ramp)", gt=0
             ),
-            "t_ramp": Key(0.2, float, "s", "ramp duration (without ramp_rate)", gt=0),
+            "t_ramp": Key(
+                2e-3, float, "s", "ramp duration, without ramp_rate (paper: 0.2)", gt=0
+            ),
             "model": Key(
                 "dynamic", str, "", "sub-grid model", choices=("dynamic", "smagorinsky", "none")
             ),
@@ -117,13 +123,24 @@ def schema():
             ),
             "eps_min": Key(0.3, float, "", "lower clip of the gas volume fraction", gt=0, lt=1),
             "dem_dt": Key(None, float | None, "s", "DEM step (default: advisor)", gt=0),
+            "dem_skin": Key(
+                5e-6,
+                float,
+                "m",
+                "Verlet skin of the DEM neighbour lists: lists are rebuilt when a particle "
+                "moved half of it (0.5e-6 rebuilt every ~2 steps once the dose flies; "
+                "INHALER_NOTES.md)",
+                gt=0,
+            ),
         },
         "run": {
-            "end_time": Key(0.07, float, "s", "inhalation time simulated (paper: 0.07)", gt=0),
-            "stop_fraction": Key(
-                0.95, float, "", "stop once this fraction of carriers left", gt=0, le=1
+            "end_time": Key(
+                0.025, float, "s", "longest inhalation time simulated (paper: 0.07)", gt=0
             ),
-            "output_interval": Key(2e-3, float, "s", "time between outputs and checkpoints", gt=0),
+            "stop_fraction": Key(
+                0.9, float, "", "stop once this fraction of carriers left", gt=0, le=1
+            ),
+            "output_interval": Key(1e-3, float, "s", "time between outputs and checkpoints", gt=0),
             "gas_every": Key(5, int, "", "gas snapshot every this many outputs", ge=1),
             "seed": Key(0, int, "", "seed of the pile", ge=0),
             "settle_time": Key(1e-3, float, "s", "pile settling time before the quench", gt=0),
@@ -313,7 +330,11 @@ def _settings_json(cfg) -> dict:
 def _dem_config(cfg):
     from jaxdpi.dem import DEMConfig
 
-    return DEMConfig(tangential_cap=cfg["params"]["tangential_cap"])
+    # The skin only decides how often the lists are rebuilt and how many empty slots
+    # they carry; the forces are the same for any skin (tests/test_list_regrowth.py).
+    return DEMConfig(
+        tangential_cap=cfg["params"]["tangential_cap"], skin=cfg["coupling"]["dem_skin"]
+    )
 
 
 def _build_pile(cfg, dose, walls, dem_params, say):
