@@ -87,9 +87,7 @@ def schema():
             "ramp_rate": Key(
                 None, float | None, "m/s^2", "inlet ramp rate (default: plateau at t_ramp)", gt=0
             ),
-            "t_ramp": Key(
-                2e-3, float, "s", "ramp duration, without ramp_rate (paper: 0.2)", gt=0
-            ),
+            "t_ramp": Key(2e-3, float, "s", "ramp duration, without ramp_rate (paper: 0.2)", gt=0),
             "model": Key(
                 "dynamic", str, "", "sub-grid model", choices=("dynamic", "smagorinsky", "none")
             ),
