@@ -192,6 +192,23 @@ def test_compare_draws_the_fig6_chart_of_finished_runs(tmp_path, capsys):
     assert main(["inhaler", "--compare", str(tmp_path / "none"), "--out", str(out)]) == 2
 
 
+def test_runs_with_one_label_are_pooled_into_mean_and_sample_std():
+    from jaxdpi.plot.inhaler import grouped_runs
+
+    summaries = [
+        {"fpf_exit": 0.2, "df_exit": 0.5},
+        {"fpf_exit": 0.4, "df_exit": None},  # nothing left in this run: no DF
+        {"fpf_exit": 0.9, "df_exit": 0.8},
+    ]
+    g = grouped_runs(["N=10", "N=10", "full"], summaries)
+    assert list(g) == ["N=10", "full"]
+    assert g["N=10"]["n"] == 2 and g["full"]["n"] == 1
+    assert g["N=10"]["fpf_exit"] == pytest.approx(0.3)
+    assert g["N=10"]["fpf_exit_std"] == pytest.approx(np.std([0.2, 0.4], ddof=1))
+    assert g["N=10"]["df_exit"] == 0.5 and np.isnan(g["N=10"]["df_exit_std"])
+    assert g["full"]["df_exit_values"] == [0.8]
+
+
 def test_summary_json_is_strict():
     import json
 

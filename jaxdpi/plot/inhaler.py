@@ -4,7 +4,7 @@
   Fig. 8a (cluster sizes of the released API that left), Fig. 11 (cumulative DF against
   axial distance from the pile) and DF/FPF of what left over time, in one 2 × 2 figure.
 * :func:`comparison_figure` — Fig. 6a-style bars of FPF and DF for several runs
-  (methods, N).
+  (methods, N); runs with the same label (seeds) pooled by :func:`grouped_runs`.
 
 Files are written to a temporary name and renamed.
 """
@@ -86,14 +86,51 @@ def exit_figure(results: dict, path, pile_x: float, title: str = ""):
     plt.close(fig)
 
 
+def grouped_runs(labels, summaries, keys=("fpf_exit", "df_exit")) -> dict:
+    """Runs with the same label (e.g. seeds of one method and N) pooled.
+
+    Args:
+      labels: one label per run. summaries: one ``summary.json`` dict per run.
+    Returns:
+      ``{label: {"n": runs, key: mean, key + "_std": sample std (ddof 1; NaN for one run),
+      key + "_values": [...]}}`` in the order labels first appear. A run whose value is
+      None or NaN (nothing left the device) is left out of that key's statistics.
+    """
+    out = {}
+    for label, summ in zip(labels, summaries, strict=True):
+        g = out.setdefault(label, {"n": 0, **{k + "_values": [] for k in keys}})
+        g["n"] += 1
+        for k in keys:
+            v = summ.get(k)
+            if v is not None and np.isfinite(v):
+                g[k + "_values"].append(float(v))
+    for g in out.values():
+        for k in keys:
+            vals = np.asarray(g[k + "_values"], float)
+            g[k] = float(vals.mean()) if vals.size else float("nan")
+            g[k + "_std"] = float(vals.std(ddof=1)) if vals.size > 1 else float("nan")
+    return out
+
+
 def comparison_figure(labels, summaries, path, title="FPF and DF of what left (Fig. 6a)"):
-    """Grouped bars of ``fpf_exit`` and ``df_exit`` for several runs."""
+    """Grouped bars of ``fpf_exit`` and ``df_exit`` for several runs.
+
+    Runs with the same label (seeds) make one bar: their mean, with the sample standard
+    deviation as an error bar and the run count under the label."""
     plt = _plt()
-    x = np.arange(len(labels))
-    fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(labels) + 2), 4))
-    ax.bar(x - 0.2, [s["fpf_exit"] for s in summaries], 0.4, label="FPF")
-    ax.bar(x + 0.2, [s["df_exit"] for s in summaries], 0.4, label="DF")
-    ax.set_xticks(x, labels, rotation=20)
+    groups = grouped_runs(labels, summaries)
+    names = [f"{k}\n({g['n']} runs)" if g["n"] > 1 else k for k, g in groups.items()]
+    x = np.arange(len(groups))
+    g = list(groups.values())
+
+    def err(key):
+        e = np.array([v[key + "_std"] for v in g])
+        return None if np.all(np.isnan(e)) else np.nan_to_num(e)
+
+    fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(groups) + 2), 4))
+    ax.bar(x - 0.2, [v["fpf_exit"] for v in g], 0.4, yerr=err("fpf_exit"), capsize=3, label="FPF")
+    ax.bar(x + 0.2, [v["df_exit"] for v in g], 0.4, yerr=err("df_exit"), capsize=3, label="DF")
+    ax.set_xticks(x, names, rotation=20)
     ax.set_ylabel("fraction of API that left")
     ax.set_ylim(0, 1)
     ax.set_title(title)
