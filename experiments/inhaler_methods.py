@@ -7,7 +7,7 @@ Usage::
         [--config FILE.toml]
 
 Each (method, N, seed) is one whole ``jaxdpi inhaler`` run of the built-in default (plus
-``--config``) in ``OUT/<method>_N<N>_s<seed>/``, its log in ``run.log`` there. A run that
+``--config``) in ``OUT/<method>_N<N>_s<seed>/``, its log in ``OUT/logs/<name>.log``. A run that
 finished (``summary.json``) is skipped, one that was interrupted is continued with
 ``--resume``, so rerunning the command after a Ctrl-C loses at most one output interval
 per run. ``--jobs`` runs go at once (each `jaxdpi inhaler` uses about one core).
@@ -46,7 +46,7 @@ def parse_run(text: str) -> tuple[str, int]:
 
 
 def command(method, factor, seed, out, config) -> list[str]:
-    cmd = [sys.executable, "-m", "jaxdpi", "inhaler", "--quiet", "--out", out]
+    cmd = [sys.executable, "-m", "jaxdpi", "inhaler", "--out", out]
     cmd += ["--method", method, "--factor", str(factor), "--seed", str(seed)]
     if config:
         cmd += ["--config", config]
@@ -61,8 +61,9 @@ def run_all(jobs_list, n_jobs: int) -> list[str]:
     while pending or running:
         while pending and len(running) < n_jobs:
             name, cmd, out = pending.pop(0)
-            os.makedirs(out, exist_ok=True)
-            log = open(os.path.join(out, "run.log"), "a")  # noqa: SIM115 (closed below)
+            logs = os.path.join(os.path.dirname(out), "logs")
+            os.makedirs(logs, exist_ok=True)
+            log = open(os.path.join(logs, name + ".log"), "a")  # noqa: SIM115 (closed below)
             print(f"[methods] start {name}: {' '.join(cmd[1:])}", flush=True)
             running.append((name, subprocess.Popen(cmd, stdout=log, stderr=log), log, time.time()))
         time.sleep(5)
@@ -171,7 +172,7 @@ def main(argv=None) -> int:
         check=True,
     )
     if failed:
-        print(f"[methods] failed (see their run.log): {', '.join(failed)}")
+        print(f"[methods] failed (see OUT/logs/): {', '.join(failed)}")
         return 1
     return 0
 

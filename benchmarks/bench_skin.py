@@ -1,0 +1,143 @@
+"""Cost of the coupled inhaler's DEM block against the Verlet skin, from a flowing state.
+
+Usage::
+
+    jaxdpi inhaler --out RUN --end-time 4e-3      # any run with a checkpoint
+    python benchmarks/bench_skin.py RUN [--skins 0.5e-6 2e-6 5e-6 10e-6] [--blocks 5]
+
+It loads the run's last checkpoint (settings from its header, the pile from
+``RUN/pile.npz``), rebuilds the DEM lists at each skin, and times one block of K DEM steps
+(velocity Verlet with the in-loop rebuild check, the gas force held, as
+``coupling.step._dem_block`` in held mode) ``--blocks`` times from the same state, counting
+the rebuilds. A settled pile (``bench_inhaler.py``) never rebuilds; this measures the state
+the run is really in. The skin changes no force
+(``tests/test_list_regrowth.py::test_the_skin_changes_only_when_lists_are_rebuilt_not_the_trajectory``).
+
+Prints per skin the list sizes, the median block time and µs per DEM step, the rebuilds per
+block, and ends with ``RESULT us_per_dem_step_skin_<skin in um>um=...`` lines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import equinox as eqx
+import jax
+import numpy as np
+
+import jaxdpi  # noqa: F401  (float64)
+from jaxdpi.cli import inhaler as cli
+from jaxdpi.dem import DEMConfig, Simulation, advise, integrate
+from jaxdpi.geometry import ScreenHalerGeometry
+from jaxdpi.io.checkpoint import read_header
+from jaxdpi.runner import Checkpoint
+from jaxdpi.runner.dem import list_sizes, with_list_sizes
+from jaxdpi.scenarios import inhaler as inh
+
+
+def block_with_rebuild_count(setup):
+    """``coupled_state -> (dem_state, rebuilds)``: K held-drag DEM steps."""
+
+    def run(state):
+        def one(carry, _):
+            dem, n = carry
+            need = integrate.needs_rebuild(setup.dem_config, dem, setup.dt_dem)
+            dem = integrate.rebuild_if_needed(setup.dem_config, setup.walls, dem, setup.dt_dem)
+            dem, _ = integrate.verlet_step_forced(
+                setup.dem, setup.dem_config, setup.walls, dem, setup.dt_dem, None
+            )
+            return (dem, n + need.astype(int)), None
+
+        return jax.lax.scan(one, (state.dem, 0), None, length=setup.config.substeps)[0]
+
+    return eqx.filter_jit(run)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", help="a `jaxdpi inhaler` output folder with a checkpoint")
+    ap.add_argument("--skins", nargs="+", type=float, default=[0.5e-6, 2e-6, 5e-6, 10e-6])
+    ap.add_argument("--blocks", type=int, default=5, help="timed blocks per skin (median)")
+    args = ap.parse_args(argv)
+    path = os.path.join(args.run, cli.CHECKPOINT)
+    saved = read_header(path, kind="inhaler")["settings"]
+    # A run from before a setting existed lacks it: take the built-in default for it.
+    cfg = {
+        section: {name: key.default for name, key in keys.items()} | saved.get(section, {})
+        for section, keys in cli.schema().items()
+    }
+    dem_params, gas = cli._dem_params(cfg), cli._gas(cfg)
+    walls = ScreenHalerGeometry().dem_walls(cohesive=cfg["params"]["wall_cohesion"])
+    particles, primaries, _ = cli._load_pile(os.path.join(args.run, "pile.npz"))
+    dem_dt = cfg["coupling"]["dem_dt"] or advise(particles, dem_params, 1.0)["recommended_dt"]
+    run_config = cli._dem_config(cfg)
+    setup = cli.coupled_setup(cfg, gas, dem_params, run_config, walls, dem_dt)
+    sim = Simulation(
+        particles,
+        dem_params,
+        walls=walls,
+        config=run_config,
+        dt=float(setup.dt_dem),
+        overlap_tolerance=0.05,
+    )
+    template = inh.init_state(setup, sim.init_state(), primaries)
+    ck = Checkpoint(path, kind="inhaler", settings=saved)
+
+    def like(header):
+        dem = with_list_sizes(template.coupled.dem, header["skeleton"])
+        return eqx.tree_at(lambda s: s.coupled.dem, template, dem)
+
+    loaded = ck.load(like)[0].coupled
+    v = np.asarray(loaded.dem.particles.v)
+    print(
+        f"state at t = {1e3 * float(loaded.dem.time):.2f} ms, rms particle speed "
+        f"{np.sqrt(np.mean(np.sum(v**2, -1))):.2f} m/s, K = {setup.config.substeps} DEM steps "
+        f"of {float(setup.dt_dem):.3g} s"
+        + ("" if "dem_skin" in saved.get("coupling", {}) else " (run predates dem_skin)"),
+        flush=True,
+    )
+    results = {}
+    for skin in args.skins:
+        config = DEMConfig(tangential_cap=run_config.tangential_cap, skin=skin)
+        su = cli.coupled_setup(cfg, gas, dem_params, config, walls, dem_dt)
+        fresh = Simulation(
+            loaded.dem.particles,
+            dem_params,
+            walls=walls,
+            config=config,
+            dt=float(su.dt_dem),
+            overlap_tolerance=1.0,
+        ).init_state()
+        # The held gas force rides along, as in the run.
+        dem = eqx.tree_at(
+            lambda q: (q.external_force, q.force),
+            fresh,
+            (loaded.dem.external_force, fresh.force + loaded.dem.external_force),
+        )
+        state = eqx.tree_at(lambda q: q.dem, loaded, dem)
+        block = block_with_rebuild_count(su)
+        jax.block_until_ready(block(state))  # compile
+        times, rebuilds = [], []
+        for _ in range(args.blocks):
+            t0 = time.perf_counter()
+            out, n = block(state)
+            jax.block_until_ready(out)
+            times.append(time.perf_counter() - t0)
+            rebuilds.append(int(n))
+        us = 1e6 * float(np.median(times)) / su.config.substeps
+        results[skin] = us
+        print(
+            f"skin {skin * 1e6:5.1f} um: lists {list_sizes(dem)}; block median "
+            f"{1e3 * np.median(times):.1f} ms = {us:.1f} us per DEM step; rebuilds per block "
+            f"{rebuilds}; overflow {bool(out.overflow)}",
+            flush=True,
+        )
+    for skin, us in results.items():
+        print(f"RESULT us_per_dem_step_skin_{skin * 1e6:g}um={us:.4g}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
