@@ -225,7 +225,6 @@ def cpu_median(samples, name):
 
 def default_case(args, say):
     from jaxdpi.cli import inhaler as cli
-    from jaxdpi.dem import DEMConfig, Simulation, advise
     from jaxdpi.geometry import ScreenHalerGeometry
 
     cfg = cli.resolve_settings(argparse.Namespace(config=args.config))
@@ -252,22 +251,14 @@ def default_case(args, say):
             f"built here with the CLI's helpers (settle_time {cfg['run']['settle_time']:g} s, "
             f"{time.perf_counter() - t0:.0f} s)"
         )
-    dem_config = DEMConfig()
-    dem_dt = advise(particles, dem_params, 1.0)["recommended_dt"]
     rec = inh.Recorder(outlet_x=geom.outlet_x, exit_x=geom.dem_exit_x, cutoff=cfg["run"]["cutoff"])
-    setups = {
-        mode: cli.coupled_setup(cfg, gas, dem_params, dem_config, walls, dem_dt, mode)
-        for mode in ("held", "substep")
-    }
-    s0 = setups["held"]
-    sim = Simulation(
-        particles,
-        dem_params,
-        walls=walls,
-        config=dem_config,
-        dt=float(s0.dt_dem),
-        overlap_tolerance=0.05,
-    )
+    # The run's own set-up (its DEM config, skin included); both modes share one DEM start.
+    setups, sims = {}, {}
+    for mode in ("held", "substep"):
+        setups[mode], sims[mode] = cli.coupled_start(
+            cfg, particles, dem_params, gas, walls, drag_mode=mode
+        )
+    s0, sim = setups["held"], sims["held"]
     dem0 = sim.init_state()
     n = int(particles.x.shape[0])
     k = int(s0.config.substeps)

@@ -29,7 +29,7 @@ import numpy as np
 
 import jaxdpi  # noqa: F401  (float64)
 from jaxdpi.cli import inhaler as cli
-from jaxdpi.dem import DEMConfig, Simulation, advise, integrate
+from jaxdpi.dem import integrate
 from jaxdpi.geometry import ScreenHalerGeometry
 from jaxdpi.io.checkpoint import read_header
 from jaxdpi.runner import Checkpoint
@@ -71,17 +71,7 @@ def main(argv=None) -> int:
     dem_params, gas = cli._dem_params(cfg), cli._gas(cfg)
     walls = ScreenHalerGeometry().dem_walls(cohesive=cfg["params"]["wall_cohesion"])
     particles, primaries, _ = cli._load_pile(os.path.join(args.run, "pile.npz"))
-    dem_dt = cfg["coupling"]["dem_dt"] or advise(particles, dem_params, 1.0)["recommended_dt"]
-    run_config = cli._dem_config(cfg)
-    setup = cli.coupled_setup(cfg, gas, dem_params, run_config, walls, dem_dt)
-    sim = Simulation(
-        particles,
-        dem_params,
-        walls=walls,
-        config=run_config,
-        dt=float(setup.dt_dem),
-        overlap_tolerance=0.05,
-    )
+    setup, sim = cli.coupled_start(cfg, particles, dem_params, gas, walls)
     template = inh.init_state(setup, sim.init_state(), primaries)
     ck = Checkpoint(path, kind="inhaler", settings=saved)
 
@@ -100,16 +90,12 @@ def main(argv=None) -> int:
     )
     results = {}
     for skin in args.skins:
-        config = DEMConfig(tangential_cap=run_config.tangential_cap, skin=skin)
-        su = cli.coupled_setup(cfg, gas, dem_params, config, walls, dem_dt)
-        fresh = Simulation(
-            loaded.dem.particles,
-            dem_params,
-            walls=walls,
-            config=config,
-            dt=float(su.dt_dem),
-            overlap_tolerance=1.0,
-        ).init_state()
+        at_skin = {**cfg, "coupling": {**cfg["coupling"], "dem_skin": skin}}
+        # Mid-flight particles may overlap more than a pile's: no overlap check here.
+        su, fresh_sim = cli.coupled_start(
+            at_skin, loaded.dem.particles, dem_params, gas, walls, overlap_tolerance=1.0
+        )
+        fresh = fresh_sim.init_state()
         # The held gas force rides along, as in the run.
         dem = eqx.tree_at(
             lambda q: (q.external_force, q.force),

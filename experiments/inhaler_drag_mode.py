@@ -25,7 +25,6 @@ import numpy as np
 
 from jaxdpi import materials as mat
 from jaxdpi.cli import inhaler as cli
-from jaxdpi.dem import Simulation, advise
 from jaxdpi.dem.chunks import rebuild_host
 from jaxdpi.geometry import ScreenHalerGeometry
 from jaxdpi.runner.dem import list_sizes, with_list_sizes
@@ -112,12 +111,10 @@ def main(argv=None) -> int:
     particles, primaries, _ = cli._load_pile(args.pile)
     species = np.asarray(particles.species)
     x0 = np.asarray(particles.x)
-    dem_config = cli._dem_config(cfg)
-    dem_dt = cfg["coupling"]["dem_dt"] or advise(particles, dem_params, 1.0)["recommended_dt"]
     rec = inh.Recorder(outlet_x=geom.outlet_x, exit_x=geom.dem_exit_x, cutoff=cfg["run"]["cutoff"])
     snaps = {}
     for mode in MODES:
-        setup = cli.coupled_setup(cfg, gas, dem_params, dem_config, walls, dem_dt, mode)
+        setup, sim = cli.coupled_start(cfg, particles, dem_params, gas, walls, drag_mode=mode)
         gas_dt = float(setup.gas.dt)
         per_chunk = max(1, round(cfg["run"]["output_interval"] / gas_dt))
         n_chunks = math.ceil(cfg["run"]["end_time"] / (per_chunk * gas_dt) - 1e-9)
@@ -127,14 +124,6 @@ def main(argv=None) -> int:
             f"{float(setup.gas.inlet_rate):.4g} m/s^2, K = {setup.config.substeps} of "
             f"{float(setup.dt_dem):.4g} s, {n_chunks} chunks of {per_chunk} steps",
             flush=True,
-        )
-        sim = Simulation(
-            particles,
-            dem_params,
-            walls=walls,
-            config=dem_config,
-            dt=float(setup.dt_dem),
-            overlap_tolerance=0.05,
         )
         state = _grown(inh.init_state(setup, sim.init_state(), primaries), walls, 4)
         advance = eqx.filter_jit(lambda s, setup=setup, n=per_chunk: inh.advance(setup, rec, s, n))

@@ -325,6 +325,30 @@ def _settings_json(cfg) -> dict:
     return json.loads(json.dumps(cfg))
 
 
+def coupled_start(
+    cfg, particles, dem_params, gas, walls, *, drag_mode=None, overlap_tolerance=0.05
+):
+    """``(setup, sim)`` of a resolved config for a pile's ``particles``: the coupled
+    set-up (DEM step from the advisor unless ``[coupling] dem_dt`` is set) and the DEM
+    :class:`~jaxdpi.dem.Simulation` whose ``init_state()`` starts the inhalation. The one
+    place the run, the benchmarks and the experiments build them (``drag_mode``
+    overrides the config's)."""
+    from jaxdpi.dem import Simulation, advise
+
+    dem_config = _dem_config(cfg)
+    dem_dt = cfg["coupling"]["dem_dt"] or advise(particles, dem_params, 1.0)["recommended_dt"]
+    setup = coupled_setup(cfg, gas, dem_params, dem_config, walls, dem_dt, drag_mode)
+    sim = Simulation(
+        particles,
+        dem_params,
+        walls=walls,
+        config=dem_config,
+        dt=float(setup.dt_dem),
+        overlap_tolerance=overlap_tolerance,
+    )
+    return setup, sim
+
+
 def _dem_config(cfg):
     from jaxdpi.dem import DEMConfig
 
@@ -416,7 +440,6 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     from jaxdpi import cfd
     from jaxdpi.cfd import _diagnostics, _run, figures
     from jaxdpi.cli import config
-    from jaxdpi.dem import Simulation, advise
     from jaxdpi.geometry import ScreenHalerGeometry
     from jaxdpi.io import hdf5_fields, inhaler_results, xdmf_fields, xdmf_particles
     from jaxdpi.io.atomic import atomic_write_text
@@ -469,7 +492,6 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
         raise ValueError(f"--out={args.out!r} is not empty and holds no run; choose another --out")
     os.makedirs(args.out, exist_ok=True)
 
-    dem_config = _dem_config(cfg)
     if os.path.exists(pile_path):
         particles, primaries, agglomerate = _load_pile(pile_path)
         say(f"[inhaler] pile read from {pile_path}")
@@ -483,16 +505,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
         from jaxdpi.plot.pile import fig7
 
         fig7({f"{dose.method}, N = {dose.factor}": pile}, os.path.join(args.out, "fig7_pile.png"))
-    dem_dt = cfg["coupling"]["dem_dt"] or advise(particles, dem_params, 1.0)["recommended_dt"]
-    setup = coupled_setup(cfg, gas, dem_params, dem_config, walls, dem_dt)
-    sim = Simulation(
-        particles,
-        dem_params,
-        walls=walls,
-        config=dem_config,
-        dt=float(setup.dt_dem),
-        overlap_tolerance=0.05,
-    )
+    setup, sim = coupled_start(cfg, particles, dem_params, gas, walls)
     state = inh.init_state(setup, sim.init_state(), primaries)
     rec = inh.Recorder(outlet_x=geom.outlet_x, exit_x=geom.dem_exit_x, cutoff=cfg["run"]["cutoff"])
     gas_dt = float(setup.gas.dt)
