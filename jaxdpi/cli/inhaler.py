@@ -166,15 +166,34 @@ def add_parser(subparsers):
         "paper's Table 4 cases (too big for a CPU; see README).",
     )
     keep = argparse.SUPPRESS
+    sch = schema()  # the defaults shown in the help come from the one schema
+
+    def default(flag):
+        return f"({sch[FLAG_KEYS[flag]][flag].default:g})"
+
     p.add_argument("--config", metavar="FILE.toml", help="TOML configuration")
     p.add_argument("--print-config", action="store_true", help="print the settings and exit")
-    p.add_argument("--n-carriers", type=int, default=keep, help="carriers in the dose (10)")
+    p.add_argument(
+        "--n-carriers", type=int, default=keep, help=f"carriers in the dose {default('n_carriers')}"
+    )
     p.add_argument("--method", choices=["full", "representative", "parcel"], default=keep)
-    p.add_argument("--factor", type=int, default=keep, help="coarsening factor N (10)")
-    p.add_argument("--hamaker", type=float, default=keep, help="Hamaker constant [J] (1e-19)")
-    p.add_argument("--end-time", type=float, default=keep, help="simulated time [s] (0.07)")
-    p.add_argument("--spacing", type=float, default=keep, help="gas cell size [m] (0.5e-3)")
-    p.add_argument("--seed", type=int, default=keep, help="pile seed (0)")
+    p.add_argument(
+        "--factor", type=int, default=keep, help=f"coarsening factor N {default('factor')}"
+    )
+    p.add_argument(
+        "--hamaker", type=float, default=keep, help=f"Hamaker constant [J] {default('hamaker')}"
+    )
+    p.add_argument(
+        "--end-time",
+        type=float,
+        default=keep,
+        help=f"longest simulated time [s] {default('end_time')}; the run stops earlier once "
+        f"[run] stop_fraction {sch['run']['stop_fraction'].default:g} of the carriers left",
+    )
+    p.add_argument(
+        "--spacing", type=float, default=keep, help=f"gas cell size [m] {default('spacing')}"
+    )
+    p.add_argument("--seed", type=int, default=keep, help=f"pile seed {default('seed')}")
     p.add_argument("--out", default="inhaler_out", help="output directory")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar or per-output lines")
