@@ -1,6 +1,26 @@
+import gc
+
 import jax
+import pytest
 
 jax.config.update("jax_enable_x64", True)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Drop every compiled program after each test module.
+
+    Each XLA:CPU executable keeps ~600-1800 memory mappings (a DEM rollout: ~1100, its
+    list set-up ~800; measured with /proc/self/maps), and a process may hold at most
+    vm.max_map_count of them (65530 by default). The default suite compiles hundreds of
+    programs in one process: on 2026-12-21 it crossed the limit at 90 % and LLVM
+    segfaulted inside a compile (tests/test_walls.py, twice, in fresh-clone .ci/run).
+    ``jax.clear_caches()`` + a collection frees them all (measured: back to ~510 maps);
+    a later module only recompiles what it uses.
+    """
+    yield
+    jax.clear_caches()
+    gc.collect()
 
 
 def pytest_collection_finish(session):
