@@ -62,6 +62,8 @@ def main(argv=None) -> int:
     ap.add_argument("--blocks", type=int, default=5, help="timed blocks per skin (median)")
     args = ap.parse_args(argv)
     path = os.path.join(args.run, cli.CHECKPOINT)
+    if not os.path.exists(path):
+        ap.error(f"{args.run!r} holds no `jaxdpi inhaler` checkpoint ({cli.CHECKPOINT})")
     saved = read_header(path, kind="inhaler")["settings"]
     # A run from before a setting existed lacks it: take the built-in default for it.
     cfg = {

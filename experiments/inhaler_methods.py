@@ -40,7 +40,7 @@ def parse_run(text: str) -> tuple[str, int]:
     method, _, factor = text.partition(":")
     if method not in ("full", "representative", "parcel") or not factor.isdigit():
         raise argparse.ArgumentTypeError(
-            f"--runs: expected METHOD:N with METHOD full, representative or parcel, got {text!r}"
+            f"expected METHOD:N with METHOD full, representative or parcel, got {text!r}"
         )
     return method, int(factor)
 
