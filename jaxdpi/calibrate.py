@@ -658,23 +658,40 @@ def bracket_root(
     Raises:
         ValueError if the bracket does not straddle the target.
     """
+    _check_quantity(quantity)
+
+    def value(log_a):
+        return batch_surrogate(
+            batch, log_a, n_steps, width=width, quantity=quantity, derivative=None, **surrogate_kw
+        ).value
+
+    return solve_bracketed(value, target, bracket=bracket, xtol=xtol)
+
+
+def solve_bracketed(value, target: float, *, bracket: tuple[float, float], xtol: float):
+    """Solve ``value(log_a) = target`` by Brent's method (scipy.optimize.brentq) on
+    ``bracket`` = (lo, hi) in ln(A/J), to ``xtol`` in ln A.
+
+    ``value`` is any forward model ``float -> float`` (one evaluation per distinct log A:
+    repeated points are answered from a cache, so ``evaluations`` counts forward runs).
+    A forward model that is a count (a step function of A) is solved to a point of its
+    step where it crosses the target.
+
+    Raises:
+        ValueError if the bracket does not straddle the target.
+    """
     from scipy.optimize import brentq
 
-    _check_quantity(quantity)
     points, values = [], []
-
     cache: dict[float, float] = {}
 
     def f(log_a):
         log_a = float(log_a)
-        if log_a in cache:
-            return cache[log_a]
-        s = batch_surrogate(
-            batch, log_a, n_steps, width=width, quantity=quantity, derivative=None, **surrogate_kw
-        )
-        points.append(float(log_a))
-        values.append(s.value)
-        cache[log_a] = s.value - float(target)
+        if log_a not in cache:
+            v = float(value(log_a))
+            points.append(log_a)
+            values.append(v)
+            cache[log_a] = v - float(target)
         return cache[log_a]
 
     lo, hi = (float(v) for v in bracket)
@@ -682,9 +699,9 @@ def bracket_root(
     if f_lo * f_hi > 0:
         raise ValueError(
             f"bracket [{math.exp(lo):.3g}, {math.exp(hi):.3g}] J does not straddle the target "
-            f"{target} (surrogate {values[0]:.4g} and {values[1]:.4g})"
+            f"{target} (values {values[0]:.4g} and {values[1]:.4g})"
         )
-    root = brentq(f, lo, hi, xtol=xtol)
+    root = lo if f_lo == 0 else hi if f_hi == 0 else brentq(f, lo, hi, xtol=xtol)
     return RootResult(
         log_a=float(root),
         hamaker=float(np.exp(root)),
@@ -692,6 +709,47 @@ def bracket_root(
         values=np.asarray(values),
         points=np.asarray(points),
     )
+
+
+def root_uncertainty(points, means, stds, n_seeds: int, log_a: float) -> dict:
+    """Seed-scatter uncertainty of a root of a seed-averaged forward model.
+
+    The local slope is the secant between the evaluated points nearest ``log_a`` on
+    either side where the mean differs (points on one side only: the two nearest), and
+    the scatter is the sample standard deviation across seeds at the evaluated point
+    nearest the root; then delta ln A = sigma / (|slope| sqrt(n_seeds)).
+
+    Args:
+        points: (m,) evaluated ln(A/J). means, stds: (m,) seed mean and sample std there.
+        n_seeds: seeds per evaluation. log_a: the root.
+    Returns:
+        dict with ``slope_per_lnA``, ``sigma`` and ``delta_log_a`` (NaN where undefined:
+        one seed, or a flat secant).
+    """
+    x, m, s = (np.asarray(a, float) for a in (points, means, stds))
+    order = np.argsort(np.abs(x - log_a))
+    below = [i for i in order if x[i] <= log_a]
+    above = [i for i in order if x[i] > log_a]
+    pair = None
+    for i in below:
+        for j in above:
+            if m[i] != m[j]:
+                pair = (i, j)
+                break
+        if pair:
+            break
+    if pair is None and len(order) >= 2:
+        pair = (order[0], order[1])
+    slope = float("nan")
+    if pair is not None and x[pair[1]] != x[pair[0]]:
+        slope = float((m[pair[1]] - m[pair[0]]) / (x[pair[1]] - x[pair[0]]))
+    sigma = float(s[order[0]]) if n_seeds >= 2 else float("nan")
+    delta = (
+        sigma / (abs(slope) * math.sqrt(n_seeds))
+        if slope and math.isfinite(slope)
+        else float("nan")
+    )
+    return {"slope_per_lnA": slope, "sigma": sigma, "delta_log_a": float(delta)}
 
 
 __all__ = [
@@ -707,6 +765,8 @@ __all__ = [
     "make_optimizer",
     "scale_by_sign_step",
     "smoothed_surrogate",
+    "solve_bracketed",
+    "root_uncertainty",
     "impact_batch",
     "placed_agglomerates",
     "rollout",

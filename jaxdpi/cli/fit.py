@@ -22,8 +22,14 @@ from jaxdpi.cli.config import ConfigError, Key, Schema
 from jaxdpi.io.atomic import atomic_write_text
 
 
-def schema() -> Schema:
-    """The fit configuration schema (defaults from the code that uses them)."""
+def schema(problem: str = "microscale") -> Schema:
+    """The fit configuration schema (defaults from the code that uses them): the
+    microscale impact's sections, or with ``problem = "inhaler"`` the inhaler's
+    (:mod:`jaxdpi.cli.fit_inhaler`)."""
+    if problem == "inhaler":
+        from jaxdpi.cli import fit_inhaler
+
+        return fit_inhaler.schema()
     from jaxdpi import materials as mat
     from jaxdpi import metrics
     from jaxdpi.scenarios.agglomerate import AgglomerateSpec
@@ -93,6 +99,13 @@ def schema() -> Schema:
             "link_gap": k(metrics.LINK_GAP, float, "m", "contact criterion", **nonneg),
         },
         "fit": {
+            "problem": k(
+                "microscale",
+                str,
+                "",
+                "the forward model (inhaler: Brent on the coupled run, see jaxdpi.cli.fit_inhaler)",
+                choices=("microscale", "inhaler"),
+            ),
             "target": k(None, float | None, "", "target surrogate value", ge=0, le=1),
             "target_hamaker": k(
                 2e-19, float, "J", "make the target at this A (used when target is unset)", **pos
@@ -130,24 +143,50 @@ def add_parser(subparsers):
             "call; slopes from the smoothed-in-parameter difference, or the forward-mode "
             "tangent with [fit] mode = 'forward') matches a target. The default "
             "is an identifiability check: the target is made at A = 2e-19 J and the fit "
-            "starts at 2e-18 J (about 1 min on a 2-core CPU). Results: OUT/fit.json."
+            "starts at 2e-18 J (about 1 min on a 2-core CPU). With [fit] problem = "
+            "'inhaler' the forward model is the coupled inhaler run (jaxdpi inhaler, one run "
+            "per seed and A, ~13 min each for the built-in dose) and ln A is found by Brent's "
+            "method on the count FPF/DF of the API that left; rerun the same command to "
+            "resume. Results: OUT/fit.json."
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="Configuration: sections [agglomerate] [impact] [params] [surrogate] [fit]; "
-        "`jaxdpi fit --print-config` prints every key with its unit and range.",
+        epilog="Configuration: sections [agglomerate] [impact] [params] [surrogate] [fit] "
+        "(inhaler: [dose] [params] [gas] [coupling] [run] [fit]); `jaxdpi fit "
+        "--print-config` (with a --config naming the problem) prints every key with its "
+        "unit and range.",
     )
     add_config_options(p, "fit_out", "TOML configuration")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 
 
+def problem_of(user: dict, source: str) -> str:
+    """The forward model a user's [fit] names (default microscale), checked."""
+    problem = user.get("fit", {}).get("problem", "microscale")
+    if problem not in ("microscale", "inhaler"):
+        raise ConfigError(
+            f"{source}: [fit] problem: expected one of ['inhaler', 'microscale'], got {problem!r}"
+        )
+    return problem
+
+
 def resolve_config(path=None) -> dict:
     """The checked, complete configuration (ConfigError naming the key)."""
     from jaxdpi.cli import config
 
-    cfg = config.load(path, schema())
     user = {} if path is None else config.read_toml(path)
+    source = str(path) if path is not None else "defaults"
+    problem = problem_of(user, source)
+    cfg = config.load(path, schema(problem))
     given = user.get("fit", {})
+    if problem == "inhaler":
+        from jaxdpi.cli import fit_inhaler
+
+        for section, keys in schema(problem).items():  # unset keys explicit (no TOML null)
+            for k in keys:
+                cfg[section].setdefault(k, None)
+        fit_inhaler.check(cfg, source, given)
+        return cfg
     if "target" in given and "target_hamaker" in given:
         raise ConfigError(
             f"{path}: [fit] set either target (a surrogate value) or target_hamaker (J), not both"
@@ -326,20 +365,31 @@ def main(args) -> int:
     from jaxdpi.cli import config
 
     cfg = resolve_config(args.config)  # before anything is written
+    problem = cfg["fit"]["problem"]
     if args.print_config:
         title = "jaxdpi fit configuration (TOML). Every key is optional."
-        sys.stdout.write(config.to_toml(cfg, schema(), title=title))
+        sys.stdout.write(config.to_toml(cfg, schema(problem), title=title))
         return 0
     log = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     os.makedirs(args.out, exist_ok=True)
-    atomic_write_text(os.path.join(args.out, "config.toml"), config.to_toml(cfg, schema()))
-    summary = run(cfg, log)
+    atomic_write_text(os.path.join(args.out, "config.toml"), config.to_toml(cfg, schema(problem)))
+    if problem == "inhaler":
+        from jaxdpi.cli import fit_inhaler
+
+        summary = fit_inhaler.run(cfg, args.out, log, progress=not args.quiet)
+    else:
+        summary = run(cfg, log)
     summary["config"] = cfg
     atomic_write_text(
         os.path.join(args.out, "fit.json"), json.dumps(_json_safe(summary), indent=2) + "\n"
     )
+    state = "converged" if summary["converged"] else "not converged"
+    how = (
+        f"{summary['evaluations']} evaluations"
+        if problem == "inhaler"
+        else f"{summary['iterations']} iterations"
+    )
     print(
-        f"A = {summary['hamaker_J']:.6g} J ({'converged' if summary['converged'] else 'not converged'}, "
-        f"{summary['iterations']} iterations); results: {os.path.join(args.out, 'fit.json')}"
+        f"A = {summary['hamaker_J']:.6g} J ({state}, {how}); results: {os.path.join(args.out, 'fit.json')}"
     )
     return 0

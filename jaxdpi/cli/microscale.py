@@ -206,7 +206,9 @@ def add_parser(subparsers):
         help="output folder (default: %(default)s)",
     )
     p.add_argument(
-        "--quick", action="store_true", help="small sweep (1 test, N=13, 2 seeds, 2 speeds; ~1-2 min)"
+        "--quick",
+        action="store_true",
+        help="small sweep (1 test, N=13, 2 seeds, 2 speeds; ~1-2 min)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
