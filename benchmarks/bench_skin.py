@@ -20,7 +20,6 @@ block, and ends with ``RESULT us_per_dem_step_skin_<skin in um>um=...`` lines.
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 import equinox as eqx
@@ -30,11 +29,7 @@ import numpy as np
 import jaxdpi  # noqa: F401  (float64)
 from jaxdpi.cli import inhaler as cli
 from jaxdpi.dem import integrate
-from jaxdpi.geometry import ScreenHalerGeometry
-from jaxdpi.io.checkpoint import read_header
-from jaxdpi.runner import Checkpoint
-from jaxdpi.runner.dem import list_sizes, with_list_sizes
-from jaxdpi.scenarios import inhaler as inh
+from jaxdpi.runner.dem import list_sizes
 
 
 def block_with_rebuild_count(setup):
@@ -61,27 +56,13 @@ def main(argv=None) -> int:
     ap.add_argument("--skins", nargs="+", type=float, default=[0.5e-6, 2e-6, 5e-6, 10e-6])
     ap.add_argument("--blocks", type=int, default=5, help="timed blocks per skin (median)")
     args = ap.parse_args(argv)
-    path = os.path.join(args.run, cli.CHECKPOINT)
-    if not os.path.exists(path):
-        ap.error(f"{args.run!r} holds no `jaxdpi inhaler` checkpoint ({cli.CHECKPOINT})")
-    saved = read_header(path, kind="inhaler")["settings"]
-    # A run from before a setting existed lacks it: take the built-in default for it.
-    cfg = {
-        section: {name: key.default for name, key in keys.items()} | saved.get(section, {})
-        for section, keys in cli.schema().items()
-    }
-    dem_params, gas = cli._dem_params(cfg), cli._gas(cfg)
-    walls = ScreenHalerGeometry().dem_walls(cohesive=cfg["params"]["wall_cohesion"])
-    particles, primaries, _ = cli._load_pile(os.path.join(args.run, "pile.npz"))
-    setup, sim = cli.coupled_start(cfg, particles, dem_params, gas, walls)
-    template = inh.init_state(setup, sim.init_state(), primaries)
-    ck = Checkpoint(path, kind="inhaler", settings=saved)
-
-    def like(header):
-        dem = with_list_sizes(template.coupled.dem, header["skeleton"])
-        return eqx.tree_at(lambda s: s.coupled.dem, template, dem)
-
-    loaded = ck.load(like)[0].coupled
+    try:
+        run = cli.load_saved_run(args.run)
+    except FileNotFoundError as exc:
+        ap.error(str(exc))
+    cfg, setup, saved = run.cfg, run.setup, run.saved
+    dem_params, gas, walls = run.dem_params, run.gas, run.walls
+    loaded = run.state.coupled
     v = np.asarray(loaded.dem.particles.v)
     print(
         f"state at t = {1e3 * float(loaded.dem.time):.2f} ms, rms particle speed "

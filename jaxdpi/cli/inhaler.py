@@ -26,6 +26,7 @@ import math
 import os
 import sys
 import time
+from typing import NamedTuple
 
 CHECKPOINT = "checkpoint.json"
 
@@ -366,6 +367,58 @@ def coupled_start(
         overlap_tolerance=overlap_tolerance,
     )
     return setup, sim
+
+
+class SavedRun(NamedTuple):
+    """A ``jaxdpi inhaler`` run's last checkpoint, rebuilt (:func:`load_saved_run`)."""
+
+    cfg: dict  # the run's settings (built-in defaults for keys it predates)
+    setup: object  # coupling.CoupledSetup
+    state: object  # scenarios.inhaler.InhalerState at the checkpoint
+    dem_params: object
+    gas: object
+    walls: tuple
+    saved: dict  # the settings exactly as the checkpoint header holds them
+
+
+def load_saved_run(run: str) -> SavedRun:
+    """The state of a run's last checkpoint with the set-up that advances it, for the
+    benchmarks and experiments that start from a run's flowing state.
+
+    Settings come from the checkpoint's header (a key the run predates takes its
+    built-in default), the pile from ``run/pile.npz``.
+
+    Raises:
+        FileNotFoundError if ``run`` holds no checkpoint.
+    """
+    import equinox as eqx
+
+    from jaxdpi.geometry import ScreenHalerGeometry
+    from jaxdpi.io.checkpoint import read_header
+    from jaxdpi.runner import Checkpoint
+    from jaxdpi.runner.dem import with_list_sizes
+    from jaxdpi.scenarios import inhaler as inh
+
+    path = os.path.join(run, CHECKPOINT)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"{run!r} holds no `jaxdpi inhaler` checkpoint ({CHECKPOINT})")
+    saved = read_header(path, kind="inhaler")["settings"]
+    cfg = {
+        section: {name: key.default for name, key in keys.items()} | saved.get(section, {})
+        for section, keys in schema().items()
+    }
+    dem_params, gas = _dem_params(cfg), _gas(cfg)
+    walls = ScreenHalerGeometry().dem_walls(cohesive=cfg["params"]["wall_cohesion"])
+    particles, primaries, _ = _load_pile(os.path.join(run, "pile.npz"))
+    setup, sim = coupled_start(cfg, particles, dem_params, gas, walls)
+    template = inh.init_state(setup, sim.init_state(), primaries)
+
+    def like(header):
+        dem = with_list_sizes(template.coupled.dem, header["skeleton"])
+        return eqx.tree_at(lambda s: s.coupled.dem, template, dem)
+
+    state = Checkpoint(path, kind="inhaler", settings=saved).load(like)[0]
+    return SavedRun(cfg, setup, state, dem_params, gas, walls, saved)
 
 
 def _dem_config(cfg):
