@@ -10,10 +10,17 @@ Definitions (Liu et al. 2021; docs/physics.md §7):
 * everything counts *primaries*: a representative API of weight N counts N; a
   Discrete Parcel Method parcel counts the primaries it holds (pass ``primaries``).
 
-The volume-equivalent diameter of a cluster is that of the simulated spheres it holds,
-``(sum_k (2 r_k)^3)^(1/3)`` over its API: a representative API stands for N primaries
-that each move like a primary of radius r, so a lone representative API is N singlets;
-a DPM parcel is a physical sphere of radius N^(1/3) r.
+The volume-equivalent diameter of a cluster is ``(sum_k (2 s_k)^3)^(1/3)`` over its API,
+``s_k`` being each entity's *size radius* (``size_radius``; default the simulated radius).
+A representative API stands for N primaries that each move like a primary of radius r,
+so a lone representative API is N singlets. A Discrete Parcel Method parcel is simulated
+as a sphere of radius N^(1/3) r, but it too stands for N primaries; the scenarios size it
+by its primary (:func:`primary_radius`, r = radius (w / primaries)^(1/3): unchanged for
+representative and full, r for a parcel), so a lone parcel counts as N singlets. Why:
+with the sphere's own size a lone parcel of N >= 2 primaries of 5 um is >= 6.3 um and
+never fine, so the DPM's FPF would be 0 at every N, while the paper's Fig. 6a reports DPM
+FPFs within ~10 % of the full run's 0.307 for N up to 10, falling with N (Liu et al. 2021,
+section 3.3). Pass ``size_radius=radius`` for the sphere convention.
 
 Everything here is pure JAX (``jit``/``vmap``-able). Two labelling routes:
 :func:`cluster_labels` (dense N x N adjacency, small systems such as microscale
@@ -172,9 +179,23 @@ class Dispersion(NamedTuple):
     n_api: jnp.ndarray
 
 
+def primary_radius(radius, weight, primaries):
+    """(N,) radius of the primary an entity stands for (m): ``radius (weight /
+    primaries)^(1/3)``. Full and representative entities (weight = primaries) keep their
+    radius exactly; a DPM parcel (weight 1, N primaries, radius N^(1/3) r) gets r."""
+    return radius * jnp.cbrt(weight / primaries)
+
+
 @functools.partial(jax.jit, static_argnames=("max_size",))
 def dispersion_from_labels(
-    labels, radius, species, primaries, active=None, cutoff=DEFAULT_CUTOFF, max_size=16
+    labels,
+    radius,
+    species,
+    primaries,
+    active=None,
+    cutoff=DEFAULT_CUTOFF,
+    max_size=16,
+    size_radius=None,
 ):
     """DF, FPF and released-cluster sizes from cluster labels.
 
@@ -188,11 +209,15 @@ def dispersion_from_labels(
         active: (N,) bool; inactive API are left out of every count.
         cutoff: FPF volume-equivalent diameter cut-off (m), > 0.
         max_size: number of cluster-size bins (static).
+        size_radius: (N,) radius (m) each API counts with in the cluster's
+            volume-equivalent diameter (default ``radius``; :func:`primary_radius` sizes
+            DPM parcels by their primaries, module doc).
 
     Returns:
         :class:`Dispersion`.
     """
     n = labels.shape[0]
+    size_radius = radius if size_radius is None else size_radius
     active = jnp.ones(n, bool) if active is None else active
     is_api = (species == mat.API) & active
     is_carrier = (species == mat.CARRIER) & active
@@ -200,7 +225,7 @@ def dispersion_from_labels(
     detached = is_api & (carriers_in[labels] == 0)
     w = jnp.where(is_api, primaries, 0.0)
     volume = jax.ops.segment_sum(
-        jnp.where(is_api, (2.0 * radius) ** 3, 0.0), labels, num_segments=n
+        jnp.where(is_api, (2.0 * size_radius) ** 3, 0.0), labels, num_segments=n
     )
     members = jax.ops.segment_sum(is_api.astype(jnp.int32), labels, num_segments=n)
     d_eq = jnp.cbrt(volume[labels])
@@ -232,6 +257,7 @@ def dispersion(
     cutoff=DEFAULT_CUTOFF,
     link_gap=LINK_GAP,
     max_size=16,
+    size_radius=None,
 ):
     """DF, FPF and released-cluster sizes of a configuration (dense labelling).
 
@@ -240,24 +266,31 @@ def dispersion(
             per particle; active (N,) bool or None.
         cutoff: FPF cut-off diameter (m). link_gap: contact criterion (m).
         max_size: cluster-size bins (static).
+        size_radius: as in :func:`dispersion_from_labels`.
 
     Returns:
         :class:`Dispersion`. ``vmap`` it over a batch of configurations.
     """
     labels = cluster_labels(x, radius, active, link_gap)
-    return dispersion_from_labels(labels, radius, species, primaries, active, cutoff, max_size)
+    return dispersion_from_labels(
+        labels, radius, species, primaries, active, cutoff, max_size, size_radius
+    )
 
 
 def state_dispersion(state, primaries=None, cutoff=DEFAULT_CUTOFF, link_gap=LINK_GAP, max_size=16):
     """:func:`dispersion` of a single ``DEMState`` using its pair lists (scales to large N).
 
-    ``primaries`` defaults to the particles' representative weights.
+    ``primaries`` defaults to the particles' representative weights; API are sized by
+    their primaries (:func:`primary_radius`).
     """
     p = state.particles
     i, j, linked = state_edges(state, link_gap)
     labels = cluster_labels_from_edges(i, j, linked, p.x.shape[0])
     prim = p.weight if primaries is None else primaries
-    return dispersion_from_labels(labels, p.radius, p.species, prim, p.active, cutoff, max_size)
+    size = primary_radius(p.radius, p.weight, prim)
+    return dispersion_from_labels(
+        labels, p.radius, p.species, prim, p.active, cutoff, max_size, size
+    )
 
 
 @functools.partial(jax.jit, static_argnames=("hops",))

@@ -78,17 +78,24 @@ def test_parcel_and_representative_impact_systems_carry_the_130_primaries(method
     assert low == pytest.approx(1.0 * im.ImpactSpec().approach_time, rel=1e-9)
 
 
-def test_dispersion_counts_primaries_and_a_lone_parcel_is_not_fine():
+def test_dispersion_counts_primaries_and_sizes_a_lone_parcel_by_its_primaries():
     """Three API moved far from the carrier (apart from each other): DF = 3 x 13 / 130
     for both methods. A lone representative API stands for 13 singlets of 5 um (fine,
-    FPF = DF); a lone parcel is one 11.8 um sphere, above the 5 um cut-off (FPF = 0)."""
+    FPF = DF). A lone parcel, sized by its primaries (``metrics.primary_radius``, what the
+    scenarios use), is 13 singlets too; sized as the 11.8 um sphere it is simulated as,
+    it is above the 5 um cut-off (FPF = 0)."""
     out = {}
     for method in ("representative", "parcel"):
         spec, p = _impact_system(method)
         x = np.asarray(p.x).copy()
         for k, i in enumerate((1, 2, 3)):
             x[i] = x[0] + np.array([200e-6 + 40e-6 * k, 0.0, 0.0])
-        d = metrics.dispersion(x, p.radius, p.species, spec.primaries())
-        out[method] = (float(d.df), float(d.fpf))
-    assert out["representative"] == pytest.approx((0.3, 0.3), abs=1e-12)
-    assert out["parcel"] == pytest.approx((0.3, 0.0), abs=1e-12)
+        prim = spec.primaries()
+        size = metrics.primary_radius(p.radius, p.weight, prim)
+        d = metrics.dispersion(x, p.radius, p.species, prim, size_radius=size)
+        sphere = metrics.dispersion(x, p.radius, p.species, prim)
+        out[method] = (float(d.df), float(d.fpf), float(sphere.fpf))
+        if method == "representative":  # sized exactly as simulated
+            np.testing.assert_array_equal(np.asarray(size), np.asarray(p.radius))
+    assert out["representative"] == pytest.approx((0.3, 0.3, 0.3), abs=1e-12)
+    assert out["parcel"] == pytest.approx((0.3, 0.3, 0.0), abs=1e-12)

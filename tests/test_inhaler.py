@@ -86,6 +86,39 @@ def test_exit_records_clusters_and_removal():
     np.testing.assert_allclose(cum, [0.0, 0.2, 0.4])
 
 
+def test_dpm_parcels_are_sized_by_their_primaries_at_exit():
+    """API parcels of N = 8 primaries of 5 um (simulated as 10 um spheres, weight 1): a lone
+    parcel leaves as 8 fine singlets, two touching parcels as a 16-primary cluster (6.3 um
+    of primaries: not fine). With the spheres' own size no parcel could ever be fine (the
+    DPM's FPF would be 0 at every N, against the paper's Fig. 6a; metrics module doc)."""
+    g = ScreenHalerGeometry()
+    z, ra = 1e-3, RA * 8 ** (1 / 3)
+    x = [
+        [-0.5e-3, 1e-3, z],  # lone parcel, crossed
+        [-1e-3, -1e-3, z],  # two touching parcels, crossed
+        [-1e-3 + 2 * ra - 1e-9, -1e-3, z],
+        [10e-3, 0, z],  # a carrier parcel inside (the dose needs one)
+    ]
+    species = [1, 1, 1, 0]
+    radius = [ra, ra, ra, RC * 8 ** (1 / 3)]
+    primaries = np.array([8.0, 8.0, 8.0, 8.0])
+    p = make_particles(x=x, radius=radius, density=1520.0, species=species, weight=[1] * 4)
+    walls = g.dem_walls()
+    dem_params = DEMParams.create(gravity=(0, 0, 0))
+    sim = Simulation(p, dem_params, walls=walls, config=DEMConfig(), dt=1e-9)
+    gas = cfd.screen_haler(0.875e-3, peak_flow_lpm=70.0)
+    setup = inh.build_setup(gas, dem_params, DEMConfig(), walls, 2e-8)
+    state = eqx.filter_jit(inh.init_state)(setup, sim.init_state(), primaries)
+    out = jax.jit(inh.record, static_argnums=1)(
+        state, inh.Recorder(outlet_x=g.outlet_x, exit_x=g.dem_exit_x)
+    )
+    np.testing.assert_array_equal(np.asarray(out.exit_detached)[:3], [1, 1, 1])
+    np.testing.assert_array_equal(np.asarray(out.exit_fine)[:3], [1, 0, 0])
+    summary = inh.exit_summary(out)
+    assert summary["df_exit"] == pytest.approx(1.0)
+    assert summary["fpf_exit"] == pytest.approx(1 / 3)
+
+
 @pytest.mark.parametrize("path", sorted(EXAMPLES.glob("inhaler*.toml")), ids=lambda p: p.name)
 def test_example_configs_pass_the_schema_and_build_their_dose(path):
     user = tomllib.loads(path.read_text())

@@ -127,13 +127,17 @@ def _observe_cached(spec: AgglomerateSpec, imp: _ObserveKey):
     radius = jnp.tile(one_body.radius, n_body)
     species = jnp.tile(one_body.species, n_body)
     primaries = jnp.asarray(np.tile(spec.primaries(), n_body))
+    # DPM parcels count as their primaries in the FPF size test (metrics module doc)
+    size_radius = metrics.primary_radius(radius, jnp.tile(one_body.weight, n_body), primaries)
     carriers = carrier_indices(spec, imp)
     is_api = species == mat.API
 
     def one(state):
         x, v, active = state.particles.x, state.particles.v, state.particles.active
         labels = _labels(state, imp)
-        d = metrics.dispersion_from_labels(labels, radius, species, primaries, None, imp.cutoff)
+        d = metrics.dispersion_from_labels(
+            labels, radius, species, primaries, None, imp.cutoff, size_radius=size_radius
+        )
         if imp.target == "wall":
             c = carriers[0]
             gap = x[c, 2] - radius[c]

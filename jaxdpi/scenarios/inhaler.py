@@ -140,7 +140,13 @@ def _clusters(dem, primaries, rec: Recorder):
     i, j, linked = metrics.state_edges(dem, rec.link_gap)
     labels = metrics.cluster_labels_from_edges(i, j, linked, p.x.shape[0])
     disp = metrics.dispersion_from_labels(
-        labels, p.radius, p.species, primaries, p.active, rec.cutoff
+        labels,
+        p.radius,
+        p.species,
+        primaries,
+        p.active,
+        rec.cutoff,
+        size_radius=metrics.primary_radius(p.radius, p.weight, primaries),
     )
     is_api = (p.species == mat.API) & p.active
     members = jax.ops.segment_sum(is_api.astype(jnp.int32), labels, num_segments=p.x.shape[0])
