@@ -123,13 +123,15 @@ def comparison_figure(labels, summaries, path, title="FPF and DF of what left (F
     x = np.arange(len(groups))
     g = list(groups.values())
 
-    def err(key):
-        e = np.array([v[key + "_std"] for v in g])
-        return None if np.all(np.isnan(e)) else np.nan_to_num(e)
-
     fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(groups) + 2), 4))
-    ax.bar(x - 0.2, [v["fpf_exit"] for v in g], 0.4, yerr=err("fpf_exit"), capsize=3, label="FPF")
-    ax.bar(x + 0.2, [v["df_exit"] for v in g], 0.4, yerr=err("df_exit"), capsize=3, label="DF")
+    for shift, key, name in ((-0.2, "fpf_exit", "FPF"), (0.2, "df_exit", "DF")):
+        mean = np.array([v[key] for v in g])
+        ax.bar(x + shift, mean, 0.4, label=name)
+        # error bars only where there is a scatter (a single run has none, not zero)
+        std = np.array([v[key + "_std"] for v in g])
+        ok = np.isfinite(std)
+        if ok.any():
+            ax.errorbar(x[ok] + shift, mean[ok], yerr=std[ok], fmt="none", capsize=3, ecolor="k")
     ax.set_xticks(x, names, rotation=20)
     ax.set_ylabel("fraction of API that left")
     ax.set_ylim(0, 1.15)  # room above the bars for the legend (fractions stop at 1)
