@@ -83,21 +83,34 @@ def run_all(jobs_list, n_jobs: int) -> list[str]:
     return failed
 
 
-def table(out_root, runs, seeds):
+def finished_runs(out_root, runs):
+    """``(method, factor, seed)`` of every finished run folder in ``out_root``
+    (``<method>_N<N>_s<seed>`` with a summary.json), the requested ``runs`` first in their
+    order, then any others: the table covers all of them, whichever invocation ran them."""
+    import re
+
+    found = []
+    for name in os.listdir(out_root) if os.path.isdir(out_root) else ():
+        m = re.fullmatch(r"([a-z]+)_N(\d+)_s(\d+)", name)
+        if m and os.path.exists(os.path.join(out_root, name, "summary.json")):
+            found.append((m.group(1), int(m.group(2)), int(m.group(3))))
+    order = {}
+    for run in list(runs) + [parse_run(r) for r in DEFAULT_RUNS]:
+        order.setdefault(tuple(run), len(order))
+    return sorted(found, key=lambda r: (order.get((r[0], r[1]), len(order)), r[0], r[1], r[2]))
+
+
+def table(out_root, runs):
     from jaxdpi.plot.inhaler import grouped_runs
 
     labels, summaries, dirs = [], [], []
-    for method, factor in runs:
-        for seed in seeds:
-            d = os.path.join(out_root, run_name(method, factor, seed))
-            path = os.path.join(d, "summary.json")
-            if not os.path.exists(path):
-                continue
-            with open(path) as f:
-                s = json.load(f)
-            labels.append(f"{method} N={1 if method == 'full' else factor}")
-            summaries.append(s)
-            dirs.append(d)
+    for method, factor, seed in finished_runs(out_root, runs):
+        d = os.path.join(out_root, run_name(method, factor, seed))
+        with open(os.path.join(d, "summary.json")) as f:
+            s = json.load(f)
+        labels.append(f"{method} N={1 if method == 'full' else factor}")
+        summaries.append(s)
+        dirs.append(d)
     groups = grouped_runs(labels, summaries)
     for label, g in groups.items():
         runs_here = [s for lab, s in zip(labels, summaries, strict=True) if lab == label]
@@ -144,7 +157,9 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="runs at once (>= 1)")
     ap.add_argument("--config", default=None, help="TOML on top of the built-in default")
     ap.add_argument("--out", default="experiments/results/inhaler_methods")
-    ap.add_argument("--table-only", action="store_true", help="no runs: tabulate what finished")
+    ap.add_argument(
+        "--table-only", action="store_true", help="no runs: tabulate every finished run in OUT"
+    )
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
@@ -157,7 +172,7 @@ def main(argv=None) -> int:
                 continue
             todo.append((name, command(method, factor, seed, out, args.config), out))
     failed = [] if args.table_only else run_all(todo, args.jobs)
-    groups, dirs = table(args.out, args.runs, args.seeds)
+    groups, dirs = table(args.out, args.runs)
     if not groups:
         print("[methods] no finished run to tabulate")
         return 1
