@@ -37,6 +37,7 @@ import json
 import math
 import os
 import platform
+import sys
 import time
 
 import equinox as eqx
@@ -237,7 +238,7 @@ def main(argv=None) -> int:
         "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs, JAX {jax.__version__} {jax.default_backend()}",
         "load_average": os.getloadavg(),
         "command": "python experiments/inhaler_gradient_variance.py "
-        + " ".join(argv if argv is not None else __import__("sys").argv[1:]),
+        + " ".join(argv if argv is not None else sys.argv[1:]),
     }
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     atomic_write_text(args.out, json.dumps(result, indent=2) + "\n")

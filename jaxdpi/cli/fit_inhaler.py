@@ -29,6 +29,7 @@ import os
 import time
 
 from jaxdpi.cli.config import ConfigError, Key, Schema
+from jaxdpi.cli.fit import _seeds  # the seeds key means the same as in the microscale fit
 
 SECTIONS = ("dose", "params", "gas", "coupling", "run")
 EVALUATIONS = "evaluations.json"
@@ -70,10 +71,6 @@ def schema() -> Schema:
     return {**{s: base[s] for s in SECTIONS}, "fit": fit_section()}
 
 
-def seeds_of(value) -> list[int]:
-    return list(range(value)) if isinstance(value, int) else [int(s) for s in value]
-
-
 def check(cfg: dict, source: str, given_fit: dict) -> None:
     """Refuse what cannot run (ConfigError naming the key) before anything is written."""
     from jaxdpi.cli import inhaler
@@ -85,7 +82,7 @@ def check(cfg: dict, source: str, given_fit: dict) -> None:
     lo, hi = cfg["fit"]["bracket"]
     if not lo < hi:
         raise ConfigError(f"{source}: [fit] bracket must be [lo, hi] with lo < hi (J)")
-    if not seeds_of(cfg["fit"]["seeds"]):
+    if not _seeds(cfg["fit"]["seeds"]):
         raise ConfigError(f"{source}: [fit] seeds: at least one seed is needed")
     try:
         inhaler._dose(cfg)  # counts, factor divisibility
@@ -138,15 +135,13 @@ def _problem(cfg: dict, out: str):
     return InhalerProblem({**{s: cfg[s] for s in SECTIONS}, "sweep": {}}, workdir=out)
 
 
-def run(cfg: dict, out: str, log=lambda m: None, progress: bool = False, runner=None) -> dict:
+def run(cfg: dict, out: str, log=lambda m: None, progress: bool = False) -> dict:
     """Solve seed-mean quantity(ln A) = target by Brent's method, one inhaler run per
     (A, seed), and return the summary written to ``fit.json``.
 
     Args:
         cfg: the resolved configuration (:func:`schema`). out: the output folder (runs,
             evaluations.json). log: line logger. progress: the runs' own progress lines.
-        runner: ``(points, names) -> results`` standing in for the inhaler runs (tests);
-            default :meth:`jaxdpi.sweep.InhalerProblem.run_group`.
     Raises:
         ValueError when a run lets no API out (its FPF/DF of what left is undefined), or
         when the bracket does not straddle the target.
@@ -157,13 +152,8 @@ def run(cfg: dict, out: str, log=lambda m: None, progress: bool = False, runner=
 
     fit = cfg["fit"]
     q = fit["quantity"]
-    seeds = seeds_of(fit["seeds"])
+    seeds = _seeds(fit["seeds"])
     problem = _problem(cfg, out)
-    if runner is None:
-
-        def runner(points, names):
-            return problem.run_group(points, progress=progress, names=names)
-
     store = Evaluations(out, run_settings_digest(cfg))
     t0 = time.perf_counter()
     counts = {"run": 0, "reused": 0}
@@ -177,7 +167,9 @@ def run(cfg: dict, out: str, log=lambda m: None, progress: bool = False, runner=
                 counts["reused"] += 1
             else:
                 log(f"[fit] run {name} (A = {hamaker:.6g} J, seed {seed})")
-                (result,) = runner([{"hamaker": hamaker, "seed": seed}], [name])
+                (result,) = problem.run_group(
+                    [{"hamaker": hamaker, "seed": seed}], progress=progress, names=[name]
+                )
                 store.runs[name] = {"hamaker_J": hamaker, "seed": seed, **result}
                 store.save()
                 problem.stored([name])
