@@ -28,7 +28,7 @@ import subprocess
 import sys
 import time
 
-DEFAULT_RUNS = ("full:1", "representative:5", "representative:10", "representative:26", "parcel:8")
+DEFAULT_RUNS = ("full:1", "representative:5", "representative:10", "representative:26", "parcel:5")
 
 
 def run_name(method: str, factor: int, seed: int) -> str:

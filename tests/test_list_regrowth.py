@@ -1,6 +1,7 @@
 """Lists grown after an in-jit overflow (``runner.dem.grown_after_overflow``): the
 inhaler's coupled chunk is redone from its start with lists sized from what its builds
-counted, and the padding changes no force."""
+counted, and the padding changes no force. Lists cut back to their need
+(``runner.dem.shrunk_to_need``) keep their contents and the trajectory."""
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -118,7 +119,7 @@ def test_growth_factor_must_exceed_one():
         grown_after_overflow(before, before, growth=1.0)
 
 
-def _impacting(skin):
+def _impacting(skin, method="auto"):
     """The carrier of :func:`_state` with its 12 API, 1.5 µm above the wall and falling at
     5 m/s, under cohesion: the API are pulled onto the carrier, the carrier hits the wall
     (after ~150 steps) and bounces, and every list is rebuilt many times on the way
@@ -136,7 +137,7 @@ def _impacting(skin):
         q,
         DEMParams.create(gravity=(0, 0, 0)),
         walls=(PlaneWall([0, 0, 0], [0, 0, 1]),),
-        config=DEMConfig(skin=skin),
+        config=DEMConfig(skin=skin, neighbor_method=method),
         dt=2e-9,
     )
     return s, s.init_state()
@@ -163,3 +164,75 @@ def test_the_skin_changes_only_when_lists_are_rebuilt_not_the_trajectory():
         np.testing.assert_array_equal(getattr(thick.particles, name), getattr(thin.particles, name))
     np.testing.assert_array_equal(thick.force, thin.force)
     assert thin.step == thick.step == 600
+
+
+def test_lists_cut_to_their_need_keep_contents_and_trajectory():
+    """``shrunk_to_need`` (the inhaler cuts lists sized for its pile once the dose flies):
+    lists blown up 40x (per-cell slots 8x) run 300 steps with in-loop rebuilds, are cut,
+    and run 300 more: positions, velocities, spins and forces equal, bit for bit, those
+    of the same second stretch with the lists never cut (independent reference; each
+    ``rollout`` call starts by recomputing forces, so both sides split at the same step). The cut lists are smaller than the blown-up ones and hold every
+    pair they held before."""
+    from jaxdpi.dem.integrate import rollout
+    from jaxdpi.runner.dem import shrunk_to_need, with_list_sizes
+
+    sim, state = _impacting(0.5e-6, "cell")
+    assert any(pl.method == "cell" for pl in state.pair_lists)
+    sizes = list_sizes(state)
+    big = {
+        "pair_lists": [[40 * c, 8 * p] for c, p in sizes["pair_lists"]],
+        "wall_lists": [40 * c for c in sizes["wall_lists"]],
+    }
+    half = rollout(
+        sim.params, sim.config, sim.walls, with_list_sizes(state, big), 300, sim.dt
+    )
+    assert not bool(half.overflow)
+    # Reference: the blown-up lists never cut (padding alone changes nothing, bit for
+    # bit: only the order of the listed pairs enters the sums, and it is kept).
+    reference = rollout(sim.params, sim.config, sim.walls, half, 300, sim.dt)
+    n = half.particles.x.shape[0]
+    held = [int(np.sum(np.asarray(pl.i) < n)) for pl in half.pair_lists]
+    cut, changed = shrunk_to_need(half, sim.walls, min_saving=0)
+    assert changed
+    after = list_sizes(cut)
+    for (c_big, p_big), (c, p), pl, h in zip(
+        big["pair_lists"], after["pair_lists"], cut.pair_lists, held
+    ):
+        assert c < c_big and c >= h
+        assert int(np.sum(np.asarray(pl.i) < n)) == h  # nothing dropped
+        if pl.method == "cell":
+            assert p < p_big
+    out = rollout(sim.params, sim.config, sim.walls, cut, 300, sim.dt)
+    assert not bool(out.overflow)
+    assert float(reference.particles.v[0, 2]) > 0.0  # the carrier bounced: contacts happened
+    for name in ("x", "v", "omega"):
+        np.testing.assert_array_equal(getattr(out.particles, name), getattr(reference.particles, name))
+    np.testing.assert_array_equal(out.force, reference.force)
+
+
+def test_lists_are_not_cut_for_a_small_saving():
+    """Each cut recompiles the caller: below ``min_saving`` slots nothing changes (the
+    same object comes back), and bad factors are refused by name."""
+    from jaxdpi.runner.dem import shrunk_to_need, with_list_sizes
+
+    sim, state = _impacting(0.5e-6, "cell")
+    sizes = list_sizes(state)
+    big = with_list_sizes(
+        state,
+        {
+            "pair_lists": [[8 * c, p] for c, p in sizes["pair_lists"]],
+            "wall_lists": list(sizes["wall_lists"]),
+        },
+    )
+    same, changed = shrunk_to_need(big, sim.walls, min_saving=10**9)
+    assert not changed and same is big
+    cut, changed = shrunk_to_need(big, sim.walls, min_saving=0)
+    assert changed
+    # small lists are left alone and none is cut below the floor (32 slots by default)
+    before, after = list_sizes(big), list_sizes(cut)
+    for (c0, _), (c1, _) in zip(before["pair_lists"], after["pair_lists"]):
+        assert c1 == c0 or c1 >= 32
+    for c0, c1 in zip(before["wall_lists"], after["wall_lists"]):
+        assert c1 == c0 or c1 >= 32
+    with pytest.raises(ValueError, match="slack"):
+        shrunk_to_need(big, sim.walls, slack=1.5, headroom=2.0)

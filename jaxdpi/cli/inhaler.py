@@ -518,7 +518,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     from jaxdpi.io.checkpoint import CheckpointError, SettingsDiffer
     from jaxdpi.io.describe import provenance
     from jaxdpi.runner import Checkpoint, Progress, drive
-    from jaxdpi.runner.dem import grown_after_overflow, list_sizes, with_list_sizes
+    from jaxdpi.runner.dem import grown_after_overflow, list_sizes, shrunk_to_need, with_list_sizes
     from jaxdpi.scenarios import inhaler as inh
 
     if getattr(args, "compare", None):
@@ -615,6 +615,14 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     compiled = eqx.filter_jit(lambda s: inh.advance(setup, rec, s, steps_per_chunk))
 
     def advance_chunk(s):
+        # Lists sized for the pile outlive it: before each chunk, cut the ones the flying
+        # dose no longer needs (contents kept, the trajectory unchanged; one
+        # recompilation). Decided from the chunk's start state alone, so a resumed run
+        # cuts exactly where the uninterrupted one did.
+        dem, cut = shrunk_to_need(s.coupled.dem, setup.walls)
+        if cut:
+            say(f"[inhaler] neighbour lists cut to what the particles now need: {list_sizes(dem)}")
+            s = eqx.tree_at(lambda q: q.coupled.dem, s, dem)
         out = compiled(s)
         while bool(out.coupled.dem.overflow):
             # An in-jit rebuild dropped pairs: enlarge the lists and redo this chunk from

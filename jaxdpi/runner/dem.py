@@ -111,6 +111,80 @@ def grown_after_overflow(before, after, growth: float = 1.5):
     return eqx.tree_at(lambda s: s.overflow, grown, jnp.zeros_like(before.overflow))
 
 
+def shrunk_to_need(
+    state,
+    geometry,
+    slack: float = 4.0,
+    headroom: float = 2.0,
+    min_saving: int = 20_000,
+    floor: int = 32,
+):
+    """``state`` with the lists cut down that are far larger than they now need.
+
+    Lists never shrink on their own (:func:`grown_after_overflow` only grows them), so a
+    run keeps the sizes of its densest moment: the inhaler's full dose is listed for its
+    agglomerated pile (2604 API-API pairs, up to 9 API per cell) and keeps those sizes
+    once the API fly apart, where every in-loop rebuild then costs ~4x what the dispersed
+    cloud needs (measured on the full N = 1 run at 6 ms: 2.7 s against 0.7 s per
+    631-step block, 23 rebuilds each). The need is measured by building each list
+    afresh at the current positions (host side, the result discarded).
+
+    Proposed cuts: a list's capacity when it exceeds ``slack`` x the need, to
+    ``headroom`` x the need but not below ``floor`` slots (a small list costs nothing,
+    and two carriers meeting must not overflow one cut to 2 slots); a cell list's per-cell slots when they are at least twice
+    the fullest cell, to 1.5 x it (each query reads 27 x per-cell candidates at every
+    build, the cost that dominates a flying dose). Nothing is ever cut below the pairs a
+    list holds now, so contents and contact histories are kept and only padding goes:
+    the trajectory is unchanged, bit for bit (padding adds exact zeros). Should a later
+    build need more, the in-loop overflow flag and :func:`grown_after_overflow` grow the
+    list again. The cuts are made only when together they remove at least
+    ``min_saving`` slots (pair slots plus candidates read per build), since each cut
+    recompiles the caller's program (tens of seconds): a small dose keeps its sizes.
+
+    Args:
+        state: an unbatched DEMState with valid lists (no overflow).
+        geometry: the walls, in the order of ``state.wall_lists``.
+        slack: > ``headroom``; how oversized a capacity must be before it is cut.
+        headroom: >= 1; the new capacity over the need.
+        min_saving: slots the cuts must save together to be made.
+        floor: no capacity is cut below this many slots.
+    Returns:
+        ``(state, cut)``: ``cut`` is False (and ``state`` the same object) when nothing
+        was cut.
+    """
+    from jaxdpi.dem.neighbors import build_staged, build_wall
+
+    if not (headroom >= 1.0 and slack > headroom):
+        raise ValueError(f"need slack > headroom >= 1, got slack={slack!r}, headroom={headroom!r}")
+    n = state.particles.x.shape[-2]
+    sizes = list_sizes(state)
+    saving = 0
+    for k, pl in enumerate(state.pair_lists):
+        fresh = build_staged(pl, state.particles)
+        held = int(np.sum(np.asarray(pl.i) < n))
+        need = max(int(fresh.count), held, 1)
+        cut_to = max(held, math.ceil(headroom * need), floor)
+        if pl.capacity > slack * need and cut_to < pl.capacity:
+            sizes["pair_lists"][k][0] = cut_to
+            saving += pl.capacity - cut_to
+        if pl.method == "cell":
+            occupancy = max(int(fresh.max_occupancy), 1)
+            if pl.per_cell >= 2 * occupancy:
+                sizes["pair_lists"][k][1] = math.ceil(1.5 * occupancy)
+                saving += pl.query.shape[0] * 27 * (pl.per_cell - sizes["pair_lists"][k][1])
+    for k, (wall, wl) in enumerate(zip(geometry, state.wall_lists)):
+        fresh = build_wall(wl, wall, state.particles)
+        held = int(np.sum(np.asarray(wl.idx) < n))
+        need = max(int(fresh.count), held, 1)
+        cut_to = max(held, math.ceil(headroom * need), floor)
+        if wl.capacity > slack * need and cut_to < wl.capacity:
+            sizes["wall_lists"][k] = cut_to
+            saving += wl.capacity - cut_to
+    if saving < min_saving:
+        return state, False
+    return with_list_sizes(state, sizes), True
+
+
 def run_dem(
     sim,
     state,

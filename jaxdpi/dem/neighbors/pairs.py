@@ -57,13 +57,23 @@ def _compact(mask, columns, capacity, fill):
 
     Order is preserved; unused slots get ``fill``. Returns (count, packed columns);
     count > capacity means entries were dropped (overflow).
+
+    Each output slot k gathers the (k+1)-th hit, found by a binary search in the running
+    count of hits, instead of every entry scattering to its position: a cell list's mask
+    is 27 x per-cell candidates per query of which well under 1 % are hits, and XLA:CPU
+    runs the scatter over all of them serially (measured on the full-dose inhaler's
+    API-API list, 491 400 candidates into 3906 slots: the fused listing + packing took
+    40 ms with the scatter, 21.5 ms with this gather; same result, bit for bit).
     """
-    pos = jnp.cumsum(mask) - 1
-    count = jnp.sum(mask).astype(jnp.int32)
-    dest = jnp.where(mask & (pos < capacity), pos, capacity)
+    if mask.shape[0] == 0:  # nothing to pack (e.g. no candidates at all)
+        return jnp.zeros((), jnp.int32), tuple(jnp.full(capacity, fill, jnp.int32) for _ in columns)
+    hits = jnp.cumsum(mask, dtype=jnp.int32)  # hits[k]: number of hits in mask[:k + 1]
+    count = hits[-1]
+    slot = jnp.arange(capacity, dtype=jnp.int32)
+    source = jnp.minimum(jnp.searchsorted(hits, slot + 1, side="left"), mask.shape[0] - 1)
+    filled = slot < count
     packed = tuple(
-        jnp.full(capacity, fill, jnp.int32).at[dest].set(c.astype(jnp.int32), mode="drop")
-        for c in columns
+        jnp.where(filled, c.astype(jnp.int32)[source], jnp.int32(fill)) for c in columns
     )
     return count, packed
 
