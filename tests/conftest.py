@@ -1,5 +1,4 @@
 import gc
-import os
 
 import jax
 import pytest
@@ -49,15 +48,10 @@ def pytest_collection_finish(session):
     this process) when the run also holds other tests; tests/test_notebooks.py collects
     the results. Alone, the notebooks run in their own fixture (two kernels)."""
     import concurrent.futures
+    import os
     import shutil
     import tempfile
 
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        # Under pytest-xdist (the README's `-n 2`) every worker collects every test, so a
-        # background start here would run the notebooks once per worker; instead the worker
-        # that is handed tests/test_notebooks.py (whole files go to one worker,
-        # `--dist loadfile`) runs them in that module's fixture.
-        return
     items = session.items
     nb_items = [i for i in items if i.path.name == "test_notebooks.py"]
     if not nb_items or len(nb_items) == len(items) or session.config.option.collectonly:
