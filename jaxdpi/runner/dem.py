@@ -19,7 +19,8 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from jaxdpi.dem.neighbors import resize_wall_list
+from jaxdpi.dem.neighbors import build_staged, build_wall, resize_wall_list
+from jaxdpi.dem.neighbors.cells import _OFFSETS
 from jaxdpi.dem.neighbors.sizing import _per_member, _resize
 from jaxdpi.io.checkpoint import SettingsDiffer
 from jaxdpi.runner.loop import drive
@@ -111,6 +112,17 @@ def grown_after_overflow(before, after, growth: float = 1.5):
     return eqx.tree_at(lambda s: s.overflow, grown, jnp.zeros_like(before.overflow))
 
 
+def _cut_capacity(capacity, filled, counted, slack, headroom, floor) -> int:
+    """A list's capacity after :func:`shrunk_to_need`: ``headroom`` x the need (the pairs
+    a fresh build counted, ``counted``, or those it holds now, ``filled``: (P,) bool,
+    whichever is more), at least ``floor`` and what it holds; unchanged unless the
+    capacity exceeds ``slack`` x the need and the cut makes it smaller."""
+    held = int(np.sum(filled))
+    need = max(int(counted), held, 1)
+    cut_to = max(held, math.ceil(headroom * need), floor)
+    return cut_to if capacity > slack * need and cut_to < capacity else capacity
+
+
 def shrunk_to_need(
     state,
     geometry,
@@ -152,8 +164,6 @@ def shrunk_to_need(
         ``(state, cut)``: ``cut`` is False (and ``state`` the same object) when nothing
         was cut.
     """
-    from jaxdpi.dem.neighbors import build_staged, build_wall
-
     if not (headroom >= 1.0 and slack > headroom):
         raise ValueError(f"need slack > headroom >= 1, got slack={slack!r}, headroom={headroom!r}")
     n = state.particles.x.shape[-2]
@@ -161,25 +171,19 @@ def shrunk_to_need(
     saving = 0
     for k, pl in enumerate(state.pair_lists):
         fresh = build_staged(pl, state.particles)
-        held = int(np.sum(np.asarray(pl.i) < n))
-        need = max(int(fresh.count), held, 1)
-        cut_to = max(held, math.ceil(headroom * need), floor)
-        if pl.capacity > slack * need and cut_to < pl.capacity:
-            sizes["pair_lists"][k][0] = cut_to
-            saving += pl.capacity - cut_to
+        cut_to = _cut_capacity(pl.capacity, np.asarray(pl.i) < n, fresh.count, slack, headroom, floor)
+        sizes["pair_lists"][k][0] = cut_to
+        saving += pl.capacity - cut_to
         if pl.method == "cell":
             occupancy = max(int(fresh.max_occupancy), 1)
             if pl.per_cell >= 2 * occupancy:
                 sizes["pair_lists"][k][1] = math.ceil(1.5 * occupancy)
-                saving += pl.query.shape[0] * 27 * (pl.per_cell - sizes["pair_lists"][k][1])
+                saving += pl.query.shape[0] * len(_OFFSETS) * (pl.per_cell - sizes["pair_lists"][k][1])
     for k, (wall, wl) in enumerate(zip(geometry, state.wall_lists)):
         fresh = build_wall(wl, wall, state.particles)
-        held = int(np.sum(np.asarray(wl.idx) < n))
-        need = max(int(fresh.count), held, 1)
-        cut_to = max(held, math.ceil(headroom * need), floor)
-        if wl.capacity > slack * need and cut_to < wl.capacity:
-            sizes["wall_lists"][k] = cut_to
-            saving += wl.capacity - cut_to
+        cut_to = _cut_capacity(wl.capacity, np.asarray(wl.idx) < n, fresh.count, slack, headroom, floor)
+        sizes["wall_lists"][k] = cut_to
+        saving += wl.capacity - cut_to
     if saving < min_saving:
         return state, False
     return with_list_sizes(state, sizes), True
