@@ -1,8 +1,10 @@
-"""The paper's Fig. 14 on the microscale impact problem: DF and FPF of the Table 6
-groups against the cohesive acceleration, and how well they collapse.
+"""The paper's Fig. 14 on the microscale impact or the inhaler problem: DF and FPF of the
+Table 6 groups against the cohesive acceleration, and how well they collapse.
 
     python experiments/fig14_collapse.py [--config examples/sweep_table6.toml]
         [--out experiments/results/fig14_microscale]
+    python experiments/fig14_collapse.py --config examples/sweep_table6_inhaler.toml
+        --out experiments/results/fig14_inhaler
 
 Runs (or resumes) the sweep into OUT/sweep.h5 with the library's sweep runner (the same
 one as `jaxdpi sweep`), then per group and Hamaker constant averages DF and FPF over
@@ -16,6 +18,11 @@ with the spread between groups at equal A. Three abscissae are compared:
   (mean squared impact speed over the carrier diameter), the microscale counterpart of
   the paper's attempt with the ramp rate. Gravity is removed in microscale impacts, so
   the paper's g cannot be tested here.
+* ``a_coh / ramp`` (inhaler points, which carry their inlet ramp rate): the paper's own
+  attempt to make the abscissa dimensionless.
+
+The problem (``[sweep] problem``) is read from the config; inhaler points are whole
+``jaxdpi inhaler`` runs in OUT/points/<name>/, resumable inside each run.
 
 Writes OUT/fig14_collapse.png, OUT/collapse.json and OUT/collapse.md.
 """
@@ -38,6 +45,7 @@ def main(argv=None) -> int:
     ap.add_argument("--config", default=str(ROOT / "examples" / "sweep_table6.toml"))
     ap.add_argument("--out", default=str(ROOT / "experiments" / "results" / "fig14_microscale"))
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--title", default=None, help="figure title (default: by problem)")
     args = ap.parse_args(argv)
 
     from jaxdpi import sweep
@@ -50,20 +58,24 @@ def main(argv=None) -> int:
 
     t0 = time.perf_counter()
     cfg = resolve_config(args.config)
-    plan = sweep.plan(cfg)
+    problem = cfg["sweep"]["problem"]
     out = check_writable(args.out)
-    text = config.to_toml(cfg, schema(), comments=False)
-    store = SweepFile(out / "sweep.h5", text, "microscale", plan.points, plan.swept)
+    plan = sweep.plan(cfg, workdir=out)  # inhaler points run in OUT/points/<name>/
+    text = config.to_toml(cfg, schema(problem), comments=False)
+    store = SweepFile(out / "sweep.h5", text, problem, plan.points, plan.swept)
     info = sweep.run(
         cfg,
         store,
         mesh=local_mesh(),
         progress=not args.no_progress,
         log=lambda m: print(m, file=sys.stderr, flush=True),
+        workdir=out,
     )
     data = read_sweep(out / "sweep.h5")
     curves = sweep.collapse_curves(data["points"], data["results"])
-    quality = sweep.collapse_report(curves, cfg["agglomerate"]["carrier_diameter"])
+    # the impact-speed abscissa needs the carrier diameter; inhaler points have ramps instead
+    d_carrier = cfg["agglomerate"]["carrier_diameter"] if problem == "microscale" else None
+    quality = sweep.collapse_report(curves, d_carrier)
     fig_groups = {
         g: tuple(
             np.array([c[k] for c in by_a.values()]) for k in ("x", "df", "df_std", "fpf", "fpf_std")
@@ -73,7 +85,12 @@ def main(argv=None) -> int:
     fig = collapse_figure(
         fig_groups,
         out / "fig14_collapse.png",
-        title="Microscale wall impacts, Table 6 groups (mean over 2 seeds x 2 speeds)",
+        title=args.title
+        or (
+            "Microscale wall impacts, Table 6 groups (mean over 2 seeds x 2 speeds)"
+            if problem == "microscale"
+            else "Inhaler (small dose), Table 6 groups (mean over seeds)"
+        ),
         quality={"DF": quality["df"]["a_coh"], "FPF": quality["fpf"]["a_coh"]},
     )
     wall = time.perf_counter() - t0

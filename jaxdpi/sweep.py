@@ -242,7 +242,8 @@ def collapse_curves(points: list[dict], results: list[dict], by: str = "label") 
 
     Returns:
         {group: {hamaker: {'x': abscissa (m/s^2), 'df', 'df_std', 'fpf', 'fpf_std',
-        'v2': mean squared impact speed (m^2/s^2; nan without speeds), 'n': points}}}
+        'v2': mean squared impact speed (m^2/s^2; nan without speeds), 'ramp': mean inlet
+        ramp rate (m/s^2; nan without ramps), 'n': points}}}
         with each group's Hamaker constants in increasing order.
     """
     cells: dict = {}
@@ -254,6 +255,7 @@ def collapse_curves(points: list[dict], results: list[dict], by: str = "label") 
                 float(r["df"]),
                 float(r["fpf"]),
                 float(p.get("speed", np.nan)),
+                float(p.get("ramp", np.nan)),
             )
         )
     out = {}
@@ -268,17 +270,20 @@ def collapse_curves(points: list[dict], results: list[dict], by: str = "label") 
                 "fpf": float(rows[:, 2].mean()),
                 "fpf_std": float(rows[:, 2].std()),
                 "v2": float(np.mean(rows[:, 3] ** 2)),
+                "ramp": float(np.mean(rows[:, 4])),
                 "n": len(rows),
             }
     return out
 
 
 def collapse_report(curves: dict, carrier_diameter: float | None = None) -> dict:
-    """:func:`collapse_quality` of DF and FPF against three abscissae: ``A`` (the
+    """:func:`collapse_quality` of DF and FPF against the abscissae that apply: ``A`` (the
     Hamaker constant alone: the null hypothesis), ``a_coh`` (the paper's cohesive
-    acceleration) and, when impact speeds are known, ``a_coh / (v^2 / d_c)`` (made
+    acceleration); when impact speeds are known, ``a_coh / (v^2 / d_c)`` (made
     dimensionless with the impact's own deceleration scale, the microscale counterpart of
-    the paper's attempt with the ramp rate).
+    the paper's attempt with the ramp rate); when inlet ramp rates are known (inhaler
+    points), ``a_coh / ramp``, the paper's own attempt. (Dividing by g, the paper's other
+    attempt, rescales every point alike, so it cannot change how well they collapse.)
 
     Returns {'df': {abscissa name: quality dict}, 'fpf': {...}}.
     """
@@ -287,9 +292,12 @@ def collapse_report(curves: dict, carrier_diameter: float | None = None) -> dict
     hamaker = np.array([a for _, a, _ in flat])
     x = np.array([c["x"] for _, _, c in flat])
     v2 = np.array([c["v2"] for _, _, c in flat])
+    ramp = np.array([c.get("ramp", np.nan) for _, _, c in flat])
     abscissae = {"A": hamaker, "a_coh": x}
     if carrier_diameter is not None and np.all(np.isfinite(v2)):
         abscissae["a_coh / (v^2 / d_c)"] = x / (v2 / carrier_diameter)
+    if np.all(np.isfinite(ramp)):
+        abscissae["a_coh / ramp"] = x / ramp
     out = {}
     for what in ("df", "fpf"):
         y = np.array([c[what] for _, _, c in flat])

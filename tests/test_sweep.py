@@ -16,6 +16,8 @@ from jaxdpi.dem import DEMParams
 from jaxdpi.io.sweep_results import SweepFile, read_sweep
 from jaxdpi.runner import Interrupted
 
+EXAMPLES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
+
 TINY_IMPACT = {
     "min_after_contact": 10e-6,
     "max_time": 24e-6,
@@ -140,6 +142,35 @@ def test_collapse_quality_tells_a_collapse_from_no_collapse():
     bad = sweep.collapse_quality(abscissa, by_a, group, hamaker)
     assert bad["spread_at_equal_A"] == pytest.approx(0.0, abs=1e-12)
     assert bad["scatter"] > 0.05
+
+
+def test_collapse_report_tests_the_ramp_rate_abscissa_on_inhaler_points():
+    """Inhaler points carry their inlet ramp: the report adds a_coh / ramp (the paper's
+    attempt), which collapses a response made to depend on it and not on a_coh alone."""
+    points, results = [], []
+    for label, scale, ramp in (("base", 1.0, 100.0), ("steep", 4.0, 400.0), ("slow", 1.0, 50.0)):
+        for a in np.logspace(-21, -18, 7):
+            x = a * scale * 1e23  # a_coh [m/s^2], proportional to A within a group
+            df = 1.0 / (1.0 + x / ramp / 1e2)
+            points.append({"label": label, "hamaker": a, "ramp": ramp})
+            results.append({"cohesive_acceleration": x, "df": df, "fpf": df})
+    report = sweep.collapse_report(sweep.collapse_curves(points, results))
+    assert set(report["df"]) == {"A", "a_coh", "a_coh / ramp"}
+    assert report["df"]["a_coh / ramp"]["scatter"] < 1e-12
+    assert report["df"]["a_coh"]["scatter"] > 0.05
+    micro = [{k: v for k, v in p.items() if k != "ramp"} for p in points]  # no ramps
+    assert "a_coh / ramp" not in sweep.collapse_report(sweep.collapse_curves(micro, results))["df"]
+
+
+def test_the_inhaler_table6_example_plans_five_groups_that_pass_the_checks(tmp_path):
+    from jaxdpi.cli.sweep import resolve_config
+
+    cfg = resolve_config(os.path.join(EXAMPLES, "sweep_table6_inhaler.toml"))
+    p = sweep.plan(cfg, workdir=tmp_path)  # plan() checks every point's dose and params
+    labels = sorted({q["label"] for q in p.points})
+    assert len(labels) == 5 and len(p.points) == 25
+    ramp = {q["label"]: p.problem.config(q)["gas"]["ramp_rate"] for q in p.points}
+    assert ramp["5: ramp / 2"] == pytest.approx(ramp["2: base"] / 2, rel=1e-3)
 
 
 # ------------------------------------------------------------------ resume (toy problem)
