@@ -20,12 +20,13 @@ through ``inhaler_methods.py`` (same runner, same skip/resume rules) with a TOML
   ``GRID_WINDOW`` of the inhalation only: a whole run costs ~1200 s per simulated ms of
   gas on the 2-core CPU (``benchmarks/INHALER_BENCH.md``), some 5 h.
 
-A paired comparison: the pile seed fixes the pile, so variant and baseline share their
-initial state and differ only by the setting. For each variant and seed the table gives DF
+The pile seed fixes the pile, so variant and baseline of one seed share their initial
+state; the runs are chaotic, though (trajectories part within milliseconds), so the seeds
+are compared as independent samples of each setting. For each variant and seed the table gives DF
 and FPF of the API that left (runs that reach the stop) and the DF inside the device and the
 API exited at the common output times; the differences to the baseline of the same seed
-are set against the baseline's seed-to-seed standard deviation (a difference well inside it
-is not resolved by three seeds). Writes ``OUT/table.md``, ``OUT/table.json`` and
+are given in units of their standard error over the seeds (|z| < 2: not resolved by
+this many seeds). Writes ``OUT/table.md``, ``OUT/table.json`` and
 ``OUT/sensitivity.png`` (API exited and DF inside over time, every run).
 """
 
@@ -92,6 +93,16 @@ def at_times(run: dict, key: str, times) -> list[float]:
     return out
 
 
+def _series(run: dict) -> dict:
+    """Output times [ms], API exited / dose and DF inside of one run (lists)."""
+    ts = run["ts"]
+    return {
+        "t_ms": [1e3 * float(t) for t in ts["time"]],
+        "api_exited": [float(x) for x in ts["api_exited"]],
+        "df_inside": [float(x) for x in ts["df_inside"]],
+    }
+
+
 def compare(baseline_root: str, out_root: str, variants, seeds) -> dict:
     """Per variant: per-seed figures, paired differences to the baseline and the
     baseline's seed std (see the module docstring)."""
@@ -122,6 +133,9 @@ def compare(baseline_root: str, out_root: str, variants, seeds) -> dict:
                 "base_df_inside": at_times(b, "df_inside", times),
                 "api_exited": at_times(v, "api_exited", times),
                 "base_api_exited": at_times(b, "api_exited", times),
+                # each run's whole series, for the figure
+                "series": _series(v),
+                "base_series": _series(b),
             }
             # DF/FPF of what left compare only when the variant ran to the same stop rule
             whole = v["summary"]["carrier_exited_fraction"] >= 0.9 - 1e-9 or name != "grid_0.2mm"
@@ -129,20 +143,35 @@ def compare(baseline_root: str, out_root: str, variants, seeds) -> dict:
                 row[k] = v["summary"][k] if whole else math.nan
                 row["base_" + k] = b["summary"][k]
             rows.append(row)
-        diffs = {
-            k: [r[k] - r["base_" + k] for r in rows if r[k] == r[k]]
-            for k in ("df_exit", "fpf_exit")
-        }
-        result["variants"][name] = {
-            "what": VARIANTS[name],
-            "seeds": rows,
-            **{f"mean_diff_{k}": float(np.mean(d)) if d else math.nan for k, d in diffs.items()},
-            **{
-                f"std_diff_{k}": float(np.std(d, ddof=1)) if len(d) > 1 else math.nan
-                for k, d in diffs.items()
-            },
-        }
+        entry = {"what": VARIANTS[name], "seeds": rows}
+        for k in ("df_exit", "fpf_exit"):
+            entry.update(_seed_statistics(k, [r for r in rows if r[k] == r[k]]))
+        result["variants"][name] = entry
     return result
+
+
+def _seed_statistics(key: str, rows: list[dict]) -> dict:
+    """Over the seeds both ran: variant and baseline mean and sample std of ``key``, the
+    difference of the means, and that difference in units of its standard error
+    (``z_<key>``). The pile seed fixes the initial state, but the runs are chaotic: the
+    same pile gives trajectories that part within milliseconds, so the seeds are treated
+    as independent samples of each setting rather than as pairs."""
+    var = np.array([r[key] for r in rows])
+    base = np.array([r["base_" + key] for r in rows])
+    n = len(rows)
+    sd = (lambda a: float(np.std(a, ddof=1))) if n > 1 else (lambda a: math.nan)
+    out = {
+        f"mean_{key}": float(var.mean()) if n else math.nan,
+        f"std_{key}": sd(var),
+        f"base_mean_{key}": float(base.mean()) if n else math.nan,
+        f"base_std_{key}": sd(base),
+    }
+    out[f"mean_diff_{key}"] = out[f"mean_{key}"] - out[f"base_mean_{key}"]
+    se = (
+        math.sqrt((out[f"std_{key}"] ** 2 + out[f"base_std_{key}"] ** 2) / n) if n > 1 else math.nan
+    )
+    out[f"z_{key}"] = out[f"mean_diff_{key}"] / se if se > 0 else math.nan
+    return out
 
 
 def markdown(result: dict) -> str:
@@ -173,19 +202,26 @@ def markdown(result: dict) -> str:
             )
     lines += [
         "",
-        "| variant | what | mean ± std of (variant − base), DF | same, FPF |",
-        "|---|---|---|---|",
+        "| variant | what | seeds | DF of what left: variant / base (mean ± std) | "
+        "difference [standard errors] | FPF of what left: variant / base | difference |",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, v in result["variants"].items():
-        lines.append(
-            f"| {name} | {v['what']} | {f(v['mean_diff_df_exit'])} ± {f(v['std_diff_df_exit'])} | "
-            f"{f(v['mean_diff_fpf_exit'])} ± {f(v['std_diff_fpf_exit'])} |"
-        )
+        n = sum(1 for r in v["seeds"] if r["df_exit"] == r["df_exit"])
+        cells = []
+        for k in ("df_exit", "fpf_exit"):
+            cells.append(
+                f"{f(v['mean_' + k])} ± {f(v['std_' + k])} / "
+                f"{f(v['base_mean_' + k])} ± {f(v['base_std_' + k])}"
+            )
+            cells.append(f"{f(v['mean_diff_' + k], '+.3f')} [{f(v['z_' + k], '+.1f')}]")
+        lines.append(f"| {name} | {v['what']} | {n} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def figure(result: dict, path: str) -> None:
-    """API exited and DF inside against time, baseline and every variant, one line per seed."""
+    """API exited and DF inside against time, baseline and every variant, one line per run
+    (each run to its own stop)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -193,25 +229,26 @@ def figure(result: dict, path: str) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    drawn_base = set()
+    base_done = set()
     for i, (name, v) in enumerate(result["variants"].items()):
-        for r in v["seeds"]:
+        for j, r in enumerate(v["seeds"]):
             for ax, key in zip(axes, ("api_exited", "df_inside"), strict=True):
-                label = name if r is v["seeds"][0] else None
-                ax.plot(r["times_ms"], r[key], "-o", ms=3, color=colours[(i + 1) % 10], label=label)
-                if (key, r["seed"]) not in drawn_base or len(r["times_ms"]) > 3:
-                    base_label = "baseline" if not drawn_base else None
-                    ax.plot(
-                        r["times_ms"], r["base_" + key], "--", color="k", lw=0.8, label=base_label
-                    )
-                    drawn_base.add((key, r["seed"]))
+                s = r["series"]
+                label = name if j == 0 else None
+                ax.plot(s["t_ms"], s[key], "-o", ms=3, color=colours[i % 10], label=label)
+                if (key, r["seed"]) not in base_done:  # one baseline line per seed
+                    b = r["base_series"]
+                    label = "baseline (held, 0.5 mm, K 631)" if not base_done else None
+                    ax.plot(b["t_ms"], b[key], "--", color="k", lw=0.9, label=label)
+                    base_done.add((key, r["seed"]))
     axes[0].set_ylabel("API exited / dose")
     axes[1].set_ylabel("DF of the API inside the device")
     for ax in axes:
         ax.set_xlabel("time [ms]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.suptitle("Inhaler sensitivity (built-in dose, N = 10): each line one pile seed")
+    if base_done:
+        axes[0].legend(fontsize=8)
+    fig.suptitle("Inhaler sensitivity (built-in dose, N = 10): one line per pile seed and setting")
     fig.tight_layout()
     fig.savefig(path + ".tmp.png", dpi=120)
     os.replace(path + ".tmp.png", path)
