@@ -59,8 +59,9 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     cfg = resolve_config(args.config)
     problem = cfg["sweep"]["problem"]
+    # every point is checked before anything is written; inhaler points run in OUT/points/
+    plan = sweep.plan(cfg, workdir=Path(args.out))
     out = check_writable(args.out)
-    plan = sweep.plan(cfg, workdir=out)  # inhaler points run in OUT/points/<name>/
     text = config.to_toml(cfg, schema(problem), comments=False)
     store = SweepFile(out / "sweep.h5", text, problem, plan.points, plan.swept)
     info = sweep.run(
