@@ -625,8 +625,15 @@ class InhalerProblem:
             if axis in point:
                 cfg[section][key] = point[axis]
         if self.mass_fraction is not None:
+            from jaxdpi.cli import inhaler as cli_inhaler
+
             cfg["dose"]["mass_fraction"] = self.mass_fraction
             cfg["dose"]["api_per_carrier"] = None
+            # The point runs from its TOML, where an unset count reads back as the schema's
+            # default (130): write the count the mass fraction gives (method and N do not
+            # enter it, so the probe uses N = 1 and cannot fail on divisibility).
+            probe = {**cfg, "dose": {**cfg["dose"], "method": "full", "factor": 1}}
+            cfg["dose"]["api_per_carrier"] = cli_inhaler._dose(probe).n_api_per_carrier
         return cfg
 
     def check(self, points) -> None:

@@ -395,8 +395,17 @@ def test_inhaler_points_map_the_axes_onto_the_inhaler_configuration(tmp_path):
     assert len(p.points) == 8 and len(p.groups) == 8  # coupled runs are one per group
     c = p.problem.config(p.points[-1])
     assert c["gas"]["ramp_rate"] == 75.0 and c["params"]["hamaker"] == 1e-19
-    assert c["run"]["seed"] == 1 and c["dose"]["api_per_carrier"] is None
-    assert c["dose"]["mass_fraction"] == 0.045
+    assert c["run"]["seed"] == 1 and c["dose"]["mass_fraction"] == 0.045
+    # the count the mass fraction gives (129 of 5 um at 0.045), written explicitly: the
+    # point runs from its TOML, where an unset count would read back as the default 130
+    assert c["dose"]["api_per_carrier"] == 129
+    from jaxdpi.cli import config as cli_config
+    from jaxdpi.cli import inhaler as cli_inhaler
+
+    text = cli_config.to_toml(c, cli_inhaler.schema(), comments=False)
+    (tmp_path / "point.toml").write_text(text)
+    reread = cli_config.load(str(tmp_path / "point.toml"), cli_inhaler.schema())
+    assert reread["dose"]["api_per_carrier"] == 129
     # the abscissa is the real material's (the paper's), not the softened law's
     assert p.problem.abscissa(p.points[-1]) == pytest.approx(
         sweep.cohesive_acceleration(DEMParams.create(hamaker=1e-19), 70e-6, 5e-6, 1520.0)
