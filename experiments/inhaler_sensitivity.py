@@ -65,6 +65,11 @@ VARIANTS = {
 }
 
 
+# variants run over a window of the inhalation, not to the default's stop rule: their DF/FPF
+# of what left is not comparable (only the time series up to the window's end are)
+WINDOW_ONLY = {"grid_0.2mm"}
+
+
 def run_dir(root: str, seed: int) -> str:
     return os.path.join(root, methods.run_name(*BASE_RUN, seed))
 
@@ -138,7 +143,7 @@ def compare(baseline_root: str, out_root: str, variants, seeds) -> dict:
                 "base_series": _series(b),
             }
             # DF/FPF of what left compare only when the variant ran to the same stop rule
-            whole = v["summary"]["carrier_exited_fraction"] >= 0.9 - 1e-9 or name != "grid_0.2mm"
+            whole = name not in WINDOW_ONLY
             for k in ("df_exit", "fpf_exit"):
                 row[k] = v["summary"][k] if whole else math.nan
                 row["base_" + k] = b["summary"][k]
