@@ -250,3 +250,18 @@ def test_summary_json_is_strict():
         "df_exit": None,
         "b": {"x": None, "y": 1.5},
     }
+
+
+@pytest.mark.slow
+def test_coupled_steps_split_into_blocks_give_the_same_state():
+    """The inhaler advances an output in blocks (``runner.dem.advance_regrowing``), which
+    is only safe because a coupling step is a function of the state alone: two steps in
+    one ``scan`` equal two one-step calls, every array bit for bit. (Slow: two coupled
+    compilations, ~2 min.)"""
+    setup, state, rec, _ = _scene()
+    advance = eqx.filter_jit(lambda s, m: inh.advance(setup, rec, s, m))
+    whole = eqx.filter(advance(state, 2), eqx.is_array)
+    blocks = eqx.filter(advance(advance(state, 1), 1), eqx.is_array)
+    for a, b in zip(jax.tree.leaves(whole), jax.tree.leaves(blocks), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert int(whole.coupled.dem.step) > int(state.coupled.dem.step)

@@ -236,3 +236,46 @@ def test_lists_are_not_cut_for_a_small_saving():
         assert c1 == c0 or c1 >= 32
     with pytest.raises(ValueError, match="slack"):
         shrunk_to_need(big, sim.walls, slack=1.5, headroom=2.0)
+
+
+def test_regrowth_blocks_divide_the_stretch_or_take_it_whole():
+    from jaxdpi.runner.dem import regrowth_block
+
+    assert regrowth_block(300) == 30  # the inhaler's 1-ms output at the default gas step
+    assert regrowth_block(12) == 2
+    assert regrowth_block(1) == 1
+    assert regrowth_block(631) == 631  # prime: 1-step blocks would cost more than a redo
+    assert regrowth_block(96, pieces=10) == 8  # 10 does not divide 96: the next divisor down
+    with pytest.raises(ValueError, match="n_steps"):
+        regrowth_block(0)
+
+
+def test_an_overflowing_block_is_redone_with_grown_lists_and_the_trajectory_kept():
+    """``advance_regrowing`` (the inhaler's chunk driver): the cohesive impact run in
+    blocks of 100 steps from a wall list of one slot, which overflows once the carrier
+    and its lower API come near the wall, ends bit for bit where the same blocks end from
+    the default lists, which never overflow (independent reference; both split at the
+    same steps, since each ``rollout`` call starts by recomputing forces). The redo is
+    reported once, with the grown list."""
+    from jaxdpi.dem.integrate import rollout
+    from jaxdpi.runner.dem import advance_regrowing, with_list_sizes
+
+    sim, state = _impacting(0.5e-6, "cell")
+    sizes = list_sizes(state)
+    small = with_list_sizes(state, {**sizes, "wall_lists": [1]})
+    # compiled once per list shape (``m`` is static)
+    advance = eqx.filter_jit(lambda s, m: rollout(sim.params, sim.config, sim.walls, s, m, sim.dt))
+    grown = []
+    out = advance_regrowing(advance, small, 600, 100, lambda s: s, lambda s, d: d, grown.append)
+    assert len(grown) == 1 and list_sizes(out) == list_sizes(grown[0])
+    assert list_sizes(out)["wall_lists"][0] > 1
+    roomy = with_list_sizes(state, list_sizes(out))  # same shapes: no third compilation
+    reference = advance_regrowing(advance, roomy, 600, 100, lambda s: s, lambda s, d: d, grown.append)
+    assert len(grown) == 1  # the reference never overflowed
+    assert not bool(out.overflow) and out.step == reference.step == 600
+    assert float(reference.particles.v[0, 2]) > 0.0  # the carrier bounced off the wall
+    for name in ("x", "v", "omega"):
+        np.testing.assert_array_equal(getattr(out.particles, name), getattr(reference.particles, name))
+    np.testing.assert_array_equal(out.force, reference.force)
+    with pytest.raises(ValueError, match="block"):
+        advance_regrowing(advance, state, 10, 0, lambda s: s, lambda s, d: d)

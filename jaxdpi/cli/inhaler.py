@@ -518,7 +518,13 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     from jaxdpi.io.checkpoint import CheckpointError, SettingsDiffer
     from jaxdpi.io.describe import provenance
     from jaxdpi.runner import Checkpoint, Progress, drive
-    from jaxdpi.runner.dem import grown_after_overflow, list_sizes, shrunk_to_need, with_list_sizes
+    from jaxdpi.runner.dem import (
+        advance_regrowing,
+        list_sizes,
+        regrowth_block,
+        shrunk_to_need,
+        with_list_sizes,
+    )
     from jaxdpi.scenarios import inhaler as inh
 
     if getattr(args, "compare", None):
@@ -612,7 +618,9 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     ck.extra = lambda: {"snapshots": snapshots}
     run_toml = config.to_toml(cfg, schema(), comments=False)  # in inhaler.h5 and snapshots
 
-    compiled = eqx.filter_jit(lambda s: inh.advance(setup, rec, s, steps_per_chunk))
+    compiled = eqx.filter_jit(lambda s, m: inh.advance(setup, rec, s, m))  # m: static
+    # an overflowing list redoes one tenth of an output, not the whole output
+    block = regrowth_block(steps_per_chunk)
 
     def advance_chunk(s):
         # Lists sized for the pile outlive it: before each chunk, cut the ones the flying
@@ -623,17 +631,20 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
         if cut:
             say(f"[inhaler] neighbour lists cut to what the particles now need: {list_sizes(dem)}")
             s = eqx.tree_at(lambda q: q.coupled.dem, s, dem)
-        out = compiled(s)
-        while bool(out.coupled.dem.overflow):
-            # An in-jit rebuild dropped pairs: enlarge the lists and redo this chunk from
-            # its start (one recompilation); the checkpoint then records the new sizes.
-            dem = grown_after_overflow(s.coupled.dem, out.coupled.dem)
-            s = eqx.tree_at(lambda q: q.coupled.dem, s, dem)
-            say(
-                f"[inhaler] a neighbour list overflowed; lists grown to {list_sizes(dem)}, chunk redone"
-            )
-            out = compiled(s)
-        return out
+        # An in-jit rebuild that drops pairs sets the overflow flag: the lists are grown and
+        # that block redone from its start (one recompilation); the checkpoint then
+        # records the new sizes.
+        return advance_regrowing(
+            compiled,
+            s,
+            steps_per_chunk,
+            block,
+            get_dem=lambda q: q.coupled.dem,
+            set_dem=lambda q, dem: eqx.tree_at(lambda r: r.coupled.dem, q, dem),
+            on_growth=lambda dem: say(
+                f"[inhaler] a neighbour list overflowed; lists grown to {list_sizes(dem)}, block redone"
+            ),
+        )
 
     last = {}
 

@@ -112,6 +112,57 @@ def grown_after_overflow(before, after, growth: float = 1.5):
     return eqx.tree_at(lambda s: s.overflow, grown, jnp.zeros_like(before.overflow))
 
 
+def regrowth_block(n_steps: int, pieces: int = 10) -> int:
+    """Length of the blocks :func:`advance_regrowing` splits ``n_steps`` into.
+
+    The largest divisor of ``n_steps`` that is at most ``ceil(n_steps / pieces)``, so that
+    every block has one length (one compiled program) and an overflow redoes about
+    ``1 / pieces`` of the stretch. When that divisor is under a quarter of the wanted
+    length (``n_steps`` prime, say) blocks that short would cost more in host calls than
+    they save: the whole stretch is one block.
+    """
+    if n_steps < 1 or pieces < 1:
+        raise ValueError(f"need n_steps >= 1 and pieces >= 1, got {n_steps!r}, {pieces!r}")
+    want = math.ceil(n_steps / pieces)
+    block = max(d for d in range(1, want + 1) if n_steps % d == 0)
+    return block if 4 * block >= want else n_steps
+
+
+def advance_regrowing(advance, state, n_steps: int, block: int, get_dem, set_dem, on_growth=None):
+    """``state`` advanced ``n_steps`` steps, ``block`` at a time, redoing any block whose
+    in-jit list rebuild overflowed with lists grown by :func:`grown_after_overflow`.
+
+    A compiled loop cannot enlarge its lists: it drops the pairs that do not fit and sets
+    the sticky ``overflow`` flag, and the host redoes the stretch from its start. Checking
+    after every block instead of after the whole stretch makes a redo cost one block (the
+    full-dose inhaler lost ~17 % of a run to three redone 1-ms outputs). The blocks join
+    into the same trajectory as one call over ``n_steps``, provided one step is a function
+    of the state alone (as the coupled step is); the grown lists only add padding.
+
+    Args:
+        advance: ``(state, n) -> state`` after ``n`` steps (compiled once per ``n``).
+        state: the start; ``get_dem(state)`` its DEMState, without overflow.
+        n_steps: steps in all; ``block``: steps per call (the last call may be shorter).
+        get_dem, set_dem: ``state -> DEMState`` and ``(state, dem) -> state``.
+        on_growth: optional ``dem -> None``, told the grown DEMState (for a log line).
+    Returns:
+        the state after ``n_steps`` steps, its lists as large as the run needed.
+    """
+    if block < 1:
+        raise ValueError(f"block must be >= 1, got {block!r}")
+    done = 0
+    while done < n_steps:
+        m = min(block, n_steps - done)
+        out = advance(state, m)
+        while bool(get_dem(out).overflow):
+            state = set_dem(state, grown_after_overflow(get_dem(state), get_dem(out)))
+            if on_growth is not None:
+                on_growth(get_dem(state))
+            out = advance(state, m)
+        state, done = out, done + m
+    return state
+
+
 def _cut_capacity(capacity, filled, counted, slack, headroom, floor) -> int:
     """A list's capacity after :func:`shrunk_to_need`: ``headroom`` x the need (the pairs
     a fresh build counted, ``counted``, or those it holds now, ``filled``: (P,) bool,
