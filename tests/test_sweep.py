@@ -168,7 +168,7 @@ def test_the_inhaler_table6_example_plans_five_groups_that_pass_the_checks(tmp_p
     cfg = resolve_config(os.path.join(EXAMPLES, "sweep_table6_inhaler.toml"))
     p = sweep.plan(cfg, workdir=tmp_path)  # plan() checks every point's dose and params
     labels = sorted({q["label"] for q in p.points})
-    assert len(labels) == 5 and len(p.points) == 25
+    assert len(labels) == 5 and len(p.points) == 30  # 5 groups x 6 Hamaker constants
     ramp = {q["label"]: p.problem.config(q)["gas"]["ramp_rate"] for q in p.points}
     assert ramp["5: ramp / 2"] == pytest.approx(ramp["2: base"] / 2, rel=1e-3)
 
