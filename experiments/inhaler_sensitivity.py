@@ -16,6 +16,9 @@ through ``inhaler_methods.py`` (same runner, same skip/resume rules) with a TOML
   instead of held over the block (``[coupling] drag_mode``);
 * ``cfd_dt_half`` — the gas step, hence the coupling interval, halved: half the baseline
   seed 0's ``dt_cfd``, so K halves too (the DEM step is the advisor's either way);
+* ``cfd_dt_quarter`` — the same with a quarter of it (K 158), to tell the gas's own
+  step error (the default step is 1.1–1.5x the scheme's stable one at the jet's peak)
+  from the coupling interval's;
 * ``grid_0.2mm`` — the paper's 0.2 mm gas cells instead of 0.5 mm, over the first
   ``GRID_WINDOW`` of the inhalation only: a whole run costs ~1200 s per simulated ms of
   gas on the 2-core CPU (``benchmarks/INHALER_BENCH.md``), some 5 h.
@@ -53,6 +56,8 @@ def variant_toml(name: str, baseline_dt_cfd: float) -> str:
         return '[coupling]\ndrag_mode = "substep"\n'
     if name == "cfd_dt_half":
         return f"[coupling]\ncfd_dt = {baseline_dt_cfd / 2:.10g}\n"
+    if name == "cfd_dt_quarter":
+        return f"[coupling]\ncfd_dt = {baseline_dt_cfd / 4:.10g}\n"
     if name == "grid_0.2mm":
         return f"[gas]\nspacing = 0.2e-3\n[run]\nend_time = {GRID_WINDOW:g}\n"
     raise ValueError(f"unknown variant {name!r}; choose from {', '.join(VARIANTS)}")
@@ -61,6 +66,7 @@ def variant_toml(name: str, baseline_dt_cfd: float) -> str:
 VARIANTS = {
     "drag_substep": "drag re-evaluated every DEM step (baseline: held over the K steps)",
     "cfd_dt_half": "gas step and coupling interval halved (K 631 -> 316)",
+    "cfd_dt_quarter": "gas step and coupling interval quartered (K 631 -> 158)",
     "grid_0.2mm": f"0.2 mm gas cells (baseline 0.5 mm), first {1e3 * GRID_WINDOW:g} ms only",
 }
 
