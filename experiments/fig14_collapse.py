@@ -24,7 +24,9 @@ with the spread between groups at equal A. Three abscissae are compared:
 The problem (``[sweep] problem``) is read from the config; inhaler points are whole
 ``jaxdpi inhaler`` runs in OUT/points/<name>/, resumable inside each run.
 
-Writes OUT/fig14_collapse.png, OUT/collapse.json and OUT/collapse.md.
+Writes OUT/fig14_collapse.png, OUT/collapse.json and OUT/collapse.md, from the points
+finished so far (also after Ctrl-C, which keeps them; rerun to continue, or pass
+``--report-only`` to redraw from OUT/sweep.h5 without running anything).
 """
 
 from __future__ import annotations
@@ -46,6 +48,11 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "experiments" / "results" / "fig14_microscale"))
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--title", default=None, help="figure title (default: by problem)")
+    ap.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run nothing: the table and figure of the points OUT/sweep.h5 holds",
+    )
     args = ap.parse_args(argv)
 
     from jaxdpi import sweep
@@ -64,14 +71,24 @@ def main(argv=None) -> int:
     out = check_writable(args.out)
     text = config.to_toml(cfg, schema(problem), comments=False)
     store = SweepFile(out / "sweep.h5", text, problem, plan.points, plan.swept)
-    info = sweep.run(
-        cfg,
-        store,
-        mesh=local_mesh(),
-        progress=not args.no_progress,
-        log=lambda m: print(m, file=sys.stderr, flush=True),
-        workdir=out,
-    )
+    info, code = {"ran": [], "skipped": []}, 0
+    if not args.report_only:
+        try:
+            info = sweep.run(
+                cfg,
+                store,
+                mesh=local_mesh(),
+                progress=not args.no_progress,
+                log=lambda m: print(m, file=sys.stderr, flush=True),
+                workdir=out,
+            )
+        except KeyboardInterrupt as exc:  # Ctrl-C: report what is finished, then stop
+            detail = getattr(exc, "detail", "interrupted")
+            print(f"fig14_collapse: {detail}; run the same command to continue", file=sys.stderr)
+            code = 130
+    if not store.finished():
+        print("fig14_collapse: no finished points yet, nothing to report", file=sys.stderr)
+        return code or 1
     data = read_sweep(out / "sweep.h5")
     curves = sweep.collapse_curves(data["points"], data["results"])
     # the impact-speed abscissa needs the carrier diameter; inhaler points have ramps instead
@@ -109,8 +126,11 @@ def main(argv=None) -> int:
     table = sweep.collapse_markdown(quality)
     (out / "collapse.md").write_text(table + "\n")
     print(table)
-    print(f"figure: {fig}; {len(info['ran'])} points run this call in {wall:.0f} s")
-    return 0
+    print(
+        f"figure: {fig}; {len(data['points'])} of {len(plan.points)} points finished, "
+        f"{len(info['ran'])} run this call in {wall:.0f} s"
+    )
+    return code
 
 
 if __name__ == "__main__":
