@@ -257,7 +257,7 @@ def test_coupled_steps_split_into_blocks_give_the_same_state():
     """The inhaler advances an output in blocks (``runner.dem.advance_regrowing``), which
     is only safe because a coupling step is a function of the state alone: two steps in
     one ``scan`` equal two one-step calls, every array bit for bit. (Slow: two coupled
-    compilations, ~2 min.)"""
+    compilations: 2 min at load 4, 10 min niced beside two inhaler runs.)"""
     setup, state, rec, _ = _scene()
     advance = eqx.filter_jit(lambda s, m: inh.advance(setup, rec, s, m))
     whole = eqx.filter(advance(state, 2), eqx.is_array)
