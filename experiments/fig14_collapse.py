@@ -68,13 +68,16 @@ def main(argv=None) -> int:
     problem = cfg["sweep"]["problem"]
     # every point is checked before anything is written; inhaler points run in OUT/points/
     plan = sweep.plan(cfg, workdir=Path(args.out))
+    if args.report_only and not (Path(args.out) / "sweep.h5").exists():
+        print(f"fig14_collapse: {args.out}/sweep.h5 does not exist: nothing to report")
+        return 1
     out = check_writable(args.out)
     text = config.to_toml(cfg, schema(problem), comments=False)
     store = SweepFile(out / "sweep.h5", text, problem, plan.points, plan.swept)
-    info, code = {"ran": [], "skipped": []}, 0
+    code, finished_before = 0, len(store.finished())
     if not args.report_only:
         try:
-            info = sweep.run(
+            sweep.run(
                 cfg,
                 store,
                 mesh=local_mesh(),
@@ -115,8 +118,8 @@ def main(argv=None) -> int:
     result = {
         "config": args.config,
         "points": len(data["points"]),
-        "ran": len(info["ran"]),
-        "skipped": len(info["skipped"]),
+        "ran": len(data["points"]) - finished_before,
+        "planned": len(plan.points),
         "wall_time_s_this_call": wall,
         "point_wall_time_s_sum": float(sum(float(r["wall_time_s"]) for r in data["results"])),
         "quality": quality,
@@ -128,7 +131,7 @@ def main(argv=None) -> int:
     print(table)
     print(
         f"figure: {fig}; {len(data['points'])} of {len(plan.points)} points finished, "
-        f"{len(info['ran'])} run this call in {wall:.0f} s"
+        f"{len(data['points']) - finished_before} run this call in {wall:.0f} s"
     )
     return code
 

@@ -85,8 +85,9 @@ def run_all(jobs_list, n_jobs: int) -> list[str]:
 
 def finished_runs(out_root, runs):
     """``(method, factor, seed)`` of every finished run folder in ``out_root``
-    (``<method>_N<N>_s<seed>`` with a summary.json), the requested ``runs`` first in their
-    order, then any others: the table covers all of them, whichever invocation ran them."""
+    (``<method>_N<N>_s<seed>`` with a summary.json), in the order of the default runs, then
+    any other requested ``runs``, then the rest: the table covers all of them in one order,
+    whichever invocation ran them."""
     import re
 
     found = []
@@ -95,7 +96,7 @@ def finished_runs(out_root, runs):
         if m and os.path.exists(os.path.join(out_root, name, "summary.json")):
             found.append((m.group(1), int(m.group(2)), int(m.group(3))))
     order = {}
-    for run in list(runs) + [parse_run(r) for r in DEFAULT_RUNS]:
+    for run in [parse_run(r) for r in DEFAULT_RUNS] + list(runs):
         order.setdefault(tuple(run), len(order))
     return sorted(found, key=lambda r: (order.get((r[0], r[1]), len(order)), r[0], r[1], r[2]))
 
@@ -119,7 +120,7 @@ def table(out_root, runs):
         g["stop_time_ms"] = [1e3 * s["time"] for s in runs_here]
         g["wall_s_per_simulated_ms"] = [s["wall_s_per_simulated_ms"] for s in runs_here]
         g["particles"] = runs_here[0]["particles"]
-    return groups, dirs
+    return groups, labels, summaries
 
 
 def markdown(groups) -> str:
@@ -172,7 +173,7 @@ def main(argv=None) -> int:
                 continue
             todo.append((name, command(method, factor, seed, out, args.config), out))
     failed = [] if args.table_only else run_all(todo, args.jobs)
-    groups, dirs = table(args.out, args.runs)
+    groups, labels, summaries = table(args.out, args.runs)
     if not groups:
         print("[methods] no finished run to tabulate")
         return 1
@@ -182,10 +183,13 @@ def main(argv=None) -> int:
 
     atomic_write_text(os.path.join(args.out, "table.md"), md)
     atomic_write_text(os.path.join(args.out, "table.json"), json.dumps(groups, indent=1) + "\n")
-    subprocess.run(
-        [sys.executable, "-m", "jaxdpi", "inhaler", "--compare", *dirs, "--out", args.out],
-        check=True,
-    )
+    # The chart from the labels this script knows (folder names), not `jaxdpi inhaler
+    # --compare`, which reads each run's inhaler.h5: only the N = 10 runs keep theirs in git.
+    from jaxdpi.plot.inhaler import comparison_figure
+
+    chart = os.path.join(args.out, "fig6_comparison.png")
+    comparison_figure(labels, summaries, chart)
+    print(f"[methods] {chart}")
     if failed:
         print(f"[methods] failed (see OUT/logs/): {', '.join(failed)}")
         return 1
