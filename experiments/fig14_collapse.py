@@ -137,4 +137,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except ValueError as exc:  # a bad config or value: one line, nothing written
+        print(f"fig14_collapse: error: {exc}", file=sys.stderr)
+        sys.exit(2)
