@@ -138,12 +138,12 @@ def random_insertion(n, r, lo, hi, rng, max_tries=200):
     raise ValueError(f"random insertion placed only {k} of {n} spheres: enlarge the region")
 
 
-def sized_state(sim: Simulation, particles, capacity_per_particle=8, per_cell=12):
+def sized_state(sim: Simulation, particles, capacity_per_particle=8, per_column=12):
     """DEM state whose lists have room for a dense bed (no overflow inside compiled loops)."""
     state = sim.init_state(particles)
     n = particles.x.shape[0]
     lists = tuple(
-        _resize(pl, n, capacity_per_particle * n, max(per_cell, pl.per_cell))
+        _resize(pl, n, capacity_per_particle * n, max(per_column, pl.per_column))
         for pl in state.pair_lists
     )
     walls = tuple(resize_wall_list(wl, n, max(64, n // 4)) for wl in state.wall_lists)

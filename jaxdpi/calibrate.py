@@ -173,7 +173,7 @@ def complete_state(particles, config: DEMConfig, walls) -> integrate.DEMState:
                 half=bool(half),
                 method="brute",
                 cell_size=1.0,
-                per_cell=1,
+                per_column=1,
                 reach=float(reach),
                 skin=float(config.skin),
                 species_i=int(sa),

@@ -1,11 +1,13 @@
 """Neighbour lists: no contact is ever dropped, histories survive rebuilds."""
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from jaxdpi.dem import DEMConfig, Simulation, make_particles
 from jaxdpi.dem.forces import hamaker_sphere_sphere
+from jaxdpi.dem.neighbors import overflowed
 
 from dem_cases import R_API, R_CARRIER, no_gravity_params
 
@@ -140,3 +142,64 @@ def test_batched_lists_grow_when_one_member_overflows():
     f_batch = sim._refresh_batch(batch, sim.config, (), grown, sim.dt).force[1]
     f_single = single._refresh(params, single.config, (), member, single.dt).force
     np.testing.assert_allclose(np.asarray(f_batch), np.asarray(f_single), rtol=1e-12, atol=1e-20)
+
+
+def _lists_by_method(x, radius, species, active, half, per_column):
+    """The same species pair listed by brute force and by the cell columns."""
+    from jaxdpi.dem.neighbors.pairs import _empty, build
+
+    p = make_particles(x, radius, species=species)
+    p = eqx.tree_at(lambda q: q.active, p, jnp.asarray(active))
+    n = x.shape[0]
+    spec = np.asarray(species)
+    query = np.flatnonzero(spec == 1)
+    target = query if half else np.flatnonzero(spec == 0)
+    cut = 2 * R_API + 1.0 * R_API / 2 + 1e-6 if half else R_API + R_CARRIER + 1e-6
+    out = {}
+    for method in ("brute", "cell"):
+        pl = _empty(
+            n, query, target, capacity=4 * n, half=half, method=method, cell_size=cut,
+            per_column=per_column, reach=1.0 if half else 0.0, skin=1e-6, name="t",
+        )
+        out[method] = build(pl, p)
+    return out
+
+
+@pytest.mark.parametrize("half", [True, False])
+def test_cell_columns_list_exactly_the_brute_force_pairs(half):
+    """Column-wise cell search (half neighbourhood for one species with itself) against
+    every-target brute force: the same (i, j) in the same slots, bit for bit, with some
+    particles inactive and the cloud spread over negative and positive cells."""
+    rng = np.random.default_rng(7)
+    n_api = 400
+    x_api = rng.uniform(-25e-6, 25e-6, (n_api, 3))
+    x_car = rng.uniform(-60e-6, 60e-6, (20, 3))  # overlaps do not matter to a list
+    x = np.vstack([x_car, x_api])
+    radius = np.r_[np.full(20, R_CARRIER), np.full(n_api, R_API)]
+    species = np.r_[np.zeros(20, int), np.ones(n_api, int)]
+    active = rng.random(x.shape[0]) > 0.1
+    lists = _lists_by_method(x, radius, species, active, half, per_column=400)
+    brute, cell = lists["brute"], lists["cell"]
+    assert int(brute.count) == int(cell.count) and int(cell.count) > 50
+    assert not bool(overflowed(cell)) and not bool(overflowed(brute))
+    np.testing.assert_array_equal(np.asarray(cell.i), np.asarray(brute.i))
+    np.testing.assert_array_equal(np.asarray(cell.j), np.asarray(brute.j))
+    valid = np.asarray(cell.i) < x.shape[0]
+    assert np.all(np.asarray(cell.i)[valid] < np.asarray(cell.j)[valid]) or not half
+
+
+def test_a_full_cell_column_is_an_overflow_and_its_count_is_the_need():
+    """``max_occupancy`` is the fullest column a query read: with that many slots per
+    column the list is complete; with one fewer, ``overflowed`` says so."""
+    rng = np.random.default_rng(3)
+    x = np.vstack([[[200e-6, 0, 0]], rng.uniform(-15e-6, 15e-6, (150, 3))])
+    radius = np.r_[R_CARRIER, np.full(150, R_API)]
+    species = np.r_[0, np.ones(150, int)]
+    active = np.ones(151, bool)
+    need = int(_lists_by_method(x, radius, species, active, True, 1)["cell"].max_occupancy)
+    assert need > 1
+    exact = _lists_by_method(x, radius, species, active, True, need)
+    assert not bool(overflowed(exact["cell"]))
+    np.testing.assert_array_equal(np.asarray(exact["cell"].j), np.asarray(exact["brute"].j))
+    short = _lists_by_method(x, radius, species, active, True, need - 1)["cell"]
+    assert bool(overflowed(short))

@@ -181,7 +181,7 @@ class Simulation:
             need = int(np.max(np.asarray(_COUNT_BATCH(pl, stacked_particles).count)))
             most = pl.query.shape[0] * pl.target.shape[0]
             cap = min(int(np.ceil(need * headroom)) + 32, most if not pl.half else most // 2 + 1)
-            lists.append(_resize(pl, n, max(cap, 8), pl.per_cell))
+            lists.append(_resize(pl, n, max(cap, 8), pl.per_column))
         walls = tuple(resize_wall_list(wl, n, n) for wl in state.wall_lists)
         return eqx.tree_at(lambda s: (s.pair_lists, s.wall_lists), state, (tuple(lists), walls))
 

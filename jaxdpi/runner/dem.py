@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxdpi.dem.neighbors import build_staged, build_wall, resize_wall_list
-from jaxdpi.dem.neighbors.cells import _OFFSETS
+from jaxdpi.dem.neighbors.cells import columns
 from jaxdpi.dem.neighbors.sizing import _per_member, _resize
 from jaxdpi.io.checkpoint import SettingsDiffer
 from jaxdpi.runner.loop import drive
@@ -31,7 +31,7 @@ from jaxdpi.runner.resume import Checkpoint
 def list_sizes(state) -> dict:
     """The static sizes of a DEM state's lists (they grow during a run), JSON-ready."""
     return {
-        "pair_lists": [[pl.capacity, pl.per_cell] for pl in state.pair_lists],
+        "pair_lists": [[pl.capacity, pl.per_column] for pl in state.pair_lists],
         "wall_lists": [wl.capacity for wl in state.wall_lists],
     }
 
@@ -44,7 +44,7 @@ def with_list_sizes(state, sizes: dict, batched: bool = False):
     if len(pairs) != len(state.pair_lists) or len(walls) != len(state.wall_lists):
         raise ValueError("the checkpoint's neighbour lists do not match this simulation's")
     lists = tuple(
-        _per_member(partial(_resize, n=n, capacity=c, per_cell=p), pl, batched)
+        _per_member(partial(_resize, n=n, capacity=c, per_column=p), pl, batched)
         for pl, (c, p) in zip(state.pair_lists, pairs)
     )
     wall_lists = tuple(
@@ -63,7 +63,7 @@ def grown_after_overflow(before, after, growth: float = 1.5):
     state it started from) with the lists this returns.
 
     Each list read from ``after`` (the overflowed result) is sized ``growth`` x what its
-    last build counted (``count``, and ``max_occupancy`` for a cell list's per-cell
+    last build counted (``count``, and ``max_occupancy`` for a cell list's per-column
     slots) when that exceeds the list; a list whose last build fitted keeps its size.
     When no list shows the excess (an earlier build overflowed, the later ones fitted)
     every list doubles. No list shrinks, and none grows past every possible pair (wall
@@ -83,14 +83,14 @@ def grown_after_overflow(before, after, growth: float = 1.5):
     sizes = list_sizes(before)
     short = False
     for k, pl in enumerate(after.pair_lists):
-        capacity, per_cell = sizes["pair_lists"][k]
+        capacity, per_column = sizes["pair_lists"][k]
         count, occupancy = int(pl.count), int(pl.max_occupancy)
         most = pl.query.shape[0] * pl.target.shape[0]
         most = most // 2 + 1 if pl.half else most
         if count > capacity:
             sizes["pair_lists"][k][0] = max(capacity, min(math.ceil(growth * count), most))
             short = True
-        if pl.method == "cell" and occupancy > per_cell:
+        if pl.method == "cell" and occupancy > per_column:
             sizes["pair_lists"][k][1] = math.ceil(growth * occupancy)
             short = True
     for k, wl in enumerate(after.wall_lists):
@@ -194,9 +194,10 @@ def shrunk_to_need(
 
     Proposed cuts: a list's capacity when it exceeds ``slack`` x the need, to
     ``headroom`` x the need but not below ``floor`` slots (a small list costs nothing,
-    and two carriers meeting must not overflow one cut to 2 slots); a cell list's per-cell slots when they are at least twice
-    the fullest cell, to 1.5 x it (each query reads 27 x per-cell candidates at every
-    build, the cost that dominates a flying dose). Nothing is ever cut below the pairs a
+    and two carriers meeting must not overflow one cut to 2 slots); a cell list's
+    per-column slots when they are at least twice the fullest column, to 1.5 x it (each
+    query reads 9 x per-column candidates at every build, 5 x for a half list, the cost
+    that dominates a flying dose). Nothing is ever cut below the pairs a
     list holds now, so contents and contact histories are kept and only padding goes:
     the trajectory is unchanged, bit for bit (padding adds exact zeros). Should a later
     build need more, the in-loop overflow flag and :func:`grown_after_overflow` grow the
@@ -227,9 +228,11 @@ def shrunk_to_need(
         saving += pl.capacity - cut_to
         if pl.method == "cell":
             occupancy = max(int(fresh.max_occupancy), 1)
-            if pl.per_cell >= 2 * occupancy:
+            if pl.per_column >= 2 * occupancy:
                 sizes["pair_lists"][k][1] = math.ceil(1.5 * occupancy)
-                saving += pl.query.shape[0] * len(_OFFSETS) * (pl.per_cell - sizes["pair_lists"][k][1])
+                saving += pl.query.shape[0] * len(columns(pl.half)) * (
+                    pl.per_column - sizes["pair_lists"][k][1]
+                )
     for k, (wall, wl) in enumerate(zip(geometry, state.wall_lists)):
         fresh = build_wall(wl, wall, state.particles)
         cut_to = _cut_capacity(wl.capacity, np.asarray(wl.idx) < n, fresh.count, slack, headroom, floor)

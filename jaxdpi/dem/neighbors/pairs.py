@@ -22,7 +22,8 @@ class PairList(eqx.Module):
     Arrays (P = capacity): ``i``, ``j`` (P,) global particle indices, sorted by (i, j);
     empty slots hold the sentinel N (one past the last particle). ``xi``, ``roll`` (P,3)
     tangential (m) and rolling (rad) spring histories. ``count`` (): pairs found by the
-    last build (> P means overflow). ``max_occupancy`` (): fullest cell seen (cell method).
+    last build (> P means overflow). ``max_occupancy`` (): fullest cell column a query
+    read at the last build (cell method; > ``per_column`` means overflow).
     ``query``/``target`` (Nq,)/(Nt,): the global indices of the two species sets.
     """
 
@@ -38,7 +39,7 @@ class PairList(eqx.Module):
     half: bool = eqx.field(static=True)
     method: str = eqx.field(static=True)
     cell_size: float = eqx.field(static=True)
-    per_cell: int = eqx.field(static=True)
+    per_column: int = eqx.field(static=True)  # candidate slots per column of 3 cells
     reach: float = eqx.field(static=True)
     skin: float = eqx.field(static=True)
     species_i: int = eqx.field(static=True, default=0)
@@ -88,20 +89,26 @@ def _carry_history(old_key, old_xi, old_roll, new_key, new_valid):
 
 
 def _candidate_pairs(pl: PairList, particles: Particles):
-    """Stage 1 of a build: (Nq, C) candidate partners (-1 = none) and the fullest cell."""
-    if pl.method == "brute":
-        return _candidates_brute(pl, particles.x)
-    return _candidates_cell(pl, particles.x, particles.active)
+    """Stage 1 of a build: (Nq, C) candidate partners (-1 = none), whether each lies in
+    the query's own cell, and the fullest column read (cell method)."""
+    find = _candidates_brute if pl.method == "brute" else _candidates_cell
+    return find(pl, particles.x, particles.active)
 
 
-def _listed(pl: PairList, particles: Particles, cand):
-    """Stage 2: mask of candidates within the listing distance, with their (i, j)."""
+def _listed(pl: PairList, particles: Particles, cand, same_cell):
+    """Stage 2: mask of candidates within the listing distance, with their (i, j).
+
+    A half list holds each pair once as (min, max): a pair in one cell is read from both
+    sides and kept from the lower index; a pair across cells is read from one side only
+    (the half neighbourhood of :mod:`~.cells`) and ordered here.
+    """
     x, r, active = particles.x, particles.radius, particles.active
     gi = jnp.broadcast_to(pl.query[:, None], cand.shape)
     gj = jnp.maximum(cand, 0)
     ok = (cand >= 0) & active[gi] & active[gj] & (gi != gj)
     if pl.half:
-        ok = ok & (gj > gi)
+        ok = ok & (~same_cell | (gj > gi))
+        gi, gj = jnp.minimum(gi, gj), jnp.maximum(gi, gj)
     d2 = jnp.sum((x[gi] - x[gj]) ** 2, axis=-1)
     cutoff = _interaction_cutoff(r[gi], r[gj], pl.reach, pl.skin)
     return ok & (d2 < cutoff**2), gi, gj
@@ -133,8 +140,8 @@ def build(pl: PairList, particles: Particles) -> PairList:
     Returns:
         A new PairList; check :func:`overflowed` on the host afterwards.
     """
-    cand, max_occ = _candidate_pairs(pl, particles)
-    ok, gi, gj = _listed(pl, particles, cand)
+    cand, same_cell, max_occ = _candidate_pairs(pl, particles)
+    ok, gi, gj = _listed(pl, particles, cand, same_cell)
     return _packed_list(pl, particles.x.shape[0], ok, gi, gj, max_occ)
 
 
@@ -147,8 +154,8 @@ _stage_packed = jax.jit(_packed_list, static_argnums=(1,))
 
 def build_staged(pl: PairList, particles: Particles) -> PairList:
     """Same result as :func:`build`, faster on the host path (not traceable)."""
-    cand, max_occ = _stage_candidates(pl, particles)
-    ok, gi, gj = _stage_listed(pl, particles, cand)
+    cand, same_cell, max_occ = _stage_candidates(pl, particles)
+    ok, gi, gj = _stage_listed(pl, particles, cand, same_cell)
     return _stage_packed(pl, particles.x.shape[0], ok, gi, gj, max_occ)
 
 
@@ -156,7 +163,7 @@ def overflowed(pl: PairList):
     """True where the list dropped pairs at its last build (works batched)."""
     over = pl.count > pl.capacity
     if pl.method == "cell":
-        over = over | (pl.max_occupancy > pl.per_cell)
+        over = over | (pl.max_occupancy > pl.per_column)
     return over
 
 
@@ -169,7 +176,7 @@ def _empty(
     half,
     method,
     cell_size,
-    per_cell,
+    per_column,
     reach,
     skin,
     name,
@@ -189,7 +196,7 @@ def _empty(
         half=bool(half),
         method=method,
         cell_size=float(cell_size),
-        per_cell=int(per_cell),
+        per_column=int(per_column),
         reach=float(reach),
         skin=float(skin),
         species_i=int(species_i),

@@ -26,7 +26,7 @@ def _kept(a, capacity, fill):
     return jnp.full((capacity,) + a.shape[1:], fill, a.dtype).at[:keep].set(a[:keep])
 
 
-def _resize(pl: PairList, n, capacity, per_cell) -> PairList:
+def _resize(pl: PairList, n, capacity, per_column) -> PairList:
     """Same list with new static sizes, histories kept, counters reset (host side)."""
     return dataclasses.replace(
         pl,
@@ -37,7 +37,7 @@ def _resize(pl: PairList, n, capacity, per_cell) -> PairList:
         count=jnp.zeros((), jnp.int32),
         max_occupancy=jnp.zeros((), jnp.int32),
         capacity=int(capacity),
-        per_cell=int(per_cell),
+        per_column=int(per_column),
     )
 
 
@@ -65,8 +65,8 @@ def grow_until_fits(pl: PairList, particles: Particles, margin: float, batched=F
         if not bool(np.any(np.asarray(overflowed(new)))):
             return new
         capacity = max(pl.capacity, int(np.ceil(count * margin)) + 8)
-        per_cell = max(pl.per_cell, int(np.ceil(occ * margin)) + 1) if pl.method == "cell" else 1
-        pl = _per_member(partial(_resize, n=n, capacity=capacity, per_cell=per_cell), pl, batched)
+        per_column = max(pl.per_column, int(np.ceil(occ * margin)) + 1) if pl.method == "cell" else 1
+        pl = _per_member(partial(_resize, n=n, capacity=capacity, per_column=per_column), pl, batched)
 
 
 def allocate_pair_lists(particles: Particles, *, interactions, reach, skin, method, margin):
@@ -108,7 +108,7 @@ def allocate_pair_lists(particles: Particles, *, interactions, reach, skin, meth
             half=half,
             method=use,
             cell_size=cell,
-            per_cell=8,
+            per_column=8,
             reach=reach,
             skin=skin,
             name=f"{sa}-{sb}",
@@ -117,7 +117,7 @@ def allocate_pair_lists(particles: Particles, *, interactions, reach, skin, meth
         )
         pl = grow_until_fits(pl, particles, margin)
         # Shrink to the need: the force kernel visits every slot, empty or not.
-        per_cell = int(np.ceil(int(pl.max_occupancy) * margin)) + 1 if use == "cell" else 1
-        pl = _resize(pl, n, int(np.ceil(int(pl.count) * margin)) + 8, per_cell)
+        per_column = int(np.ceil(int(pl.max_occupancy) * margin)) + 1 if use == "cell" else 1
+        pl = _resize(pl, n, int(np.ceil(int(pl.count) * margin)) + 8, per_column)
         lists.append(grow_until_fits(pl, particles, margin))
     return tuple(lists)
