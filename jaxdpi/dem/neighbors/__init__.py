@@ -8,9 +8,9 @@ R*, 0 without cohesion), compacted into a flat array of fixed ``capacity``: the 
 kernel only visits listed pairs, and Newton's third law is used (each pair once).
 
 Fixed shapes under ``jit``: capacities are static. ``build`` reports how many pairs it
-found (``count``) and the fullest cell (``max_occupancy``); the host driver compares
-them with the capacities (:func:`overflowed`) and reallocates (:func:`grow_until_fits`), so a
-contact is never silently dropped.
+found (``count``) and the fullest cell column a query read (``max_occupancy``, against
+``per_column``); the host driver compares them with the capacities (:func:`overflowed`)
+and reallocates (:func:`grow_until_fits`), so a contact is never silently dropped.
 
 Tangential and rolling histories live in the pair slots; a rebuild carries them over by
 matching (i, j) keys.

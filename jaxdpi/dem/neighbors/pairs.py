@@ -61,8 +61,8 @@ def _compact(mask, columns, capacity, fill):
 
     Each output slot k gathers the (k+1)-th hit, found by a binary search in the running
     count of hits, instead of every entry scattering to its position: a cell list's mask
-    is 27 x per-cell candidates per query of which well under 1 % are hits, and XLA:CPU
-    runs the scatter over all of them serially (measured on the full-dose inhaler's
+    holds many candidates per query (then 27 x per-cell, now 5-9 x per-column) of which
+    well under 1 % are hits, and XLA:CPU runs the scatter over all of them serially (measured on the full-dose inhaler's
     API-API list, 491 400 candidates into 3906 slots: the fused listing + packing took
     40 ms with the scatter, 21.5 ms with this gather; same result, bit for bit).
     """
