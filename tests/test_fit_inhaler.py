@@ -155,3 +155,17 @@ def test_the_paper_fit_example_is_a_valid_inhaler_fit():
     cfg = fit.resolve_config(path)
     assert cfg["fit"]["problem"] == "inhaler" and cfg["fit"]["target"] == 0.307
     assert cfg["dose"]["method"] == "full" and cfg["dose"]["factor"] == 1
+
+
+def test_the_identifiability_example_brackets_its_true_hamaker_by_a_decade_each_side():
+    from pathlib import Path
+
+    from jaxdpi.cli import fit
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "fit_inhaler_identifiability.toml"
+    cfg = fit.resolve_config(path)
+    a_true = cfg["fit"]["target_hamaker"]
+    lo, hi = cfg["fit"]["bracket"]
+    assert cfg["fit"]["problem"] == "inhaler" and cfg["fit"].get("target") is None
+    np.testing.assert_allclose([lo / a_true, hi / a_true], [0.1, 10.0])
+    assert cfg["dose"]["api_per_carrier"] % cfg["dose"]["factor"] == 0
