@@ -113,6 +113,41 @@ def test_an_overflow_the_last_build_does_not_show_doubles_every_list():
     assert new["wall_lists"] == [max(c, min(2 * c, 15)) for c in sizes["wall_lists"]]
 
 
+def test_a_build_that_fits_after_an_overflow_keeps_the_peak_need_for_the_host():
+    """In a compiled loop an API comes close to the listed pair (the one-slot API-API list
+    overflows) and moves away again (the next build fits): the list still reports the
+    larger need, so the host grows that list to 1.5 x it instead of doubling every list."""
+    from jaxdpi.dem.integrate import rebuild_lists
+    from jaxdpi.dem.neighbors import overflowed
+    from jaxdpi.runner.dem import with_list_sizes
+
+    sim, st = _state()
+    sizes = list_sizes(st)
+    sizes["pair_lists"][1][0] = 1  # room for the one API-API pair only
+
+    tight = with_list_sizes(st, sizes)
+    x0 = np.asarray(tight.particles.x)
+    near = x0.copy()
+    near[1] = [100e-6, 5e-6 + 5e-9, 60e-6]  # API 1 beside the pair's first API
+    rebuild = eqx.filter_jit(rebuild_lists)
+
+    def at(state, x):
+        return eqx.tree_at(lambda q: q.particles.x, state, jnp.asarray(x))
+
+    crowded = rebuild(sim.walls, at(tight, near))
+    assert bool(crowded.overflow) and int(crowded.pair_lists[1].count) >= 2
+    need = int(crowded.pair_lists[1].count)
+    apart = rebuild(sim.walls, at(crowded, x0))
+    alone = rebuild(sim.walls, at(tight, x0))  # the same build without the overflow before
+    assert int(alone.pair_lists[1].count) == 1 and not bool(overflowed(alone.pair_lists[1]))
+    assert int(apart.pair_lists[1].count) == need and bool(overflowed(apart.pair_lists[1]))
+    assert int(apart.pair_lists[0].count) == int(alone.pair_lists[0].count)
+    new = list_sizes(grown_after_overflow(tight, apart))
+    assert new["pair_lists"][1][0] == int(np.ceil(1.5 * need))
+    assert new["pair_lists"][0] == sizes["pair_lists"][0]
+    assert new["wall_lists"] == sizes["wall_lists"]
+
+
 def test_growth_factor_must_exceed_one():
     _, before = _state()
     with pytest.raises(ValueError, match="growth must be > 1"):

@@ -50,11 +50,36 @@ class DEMState(eqx.Module):
     overflow: jnp.ndarray
 
 
+def _keep_peak_need(old, new, fields, over):
+    """``new`` with ``fields`` (the counts a build reports) kept at their peak since the
+    list first overflowed (``over(old)``: the previous build had overflowed).
+
+    A list that overflowed inside a compiled loop cannot grow there; the loop goes on
+    with the sticky ``overflow`` flag and the host redoes the stretch with lists sized
+    from what the builds counted (``runner.dem.grown_after_overflow``). A later build
+    that happens to fit must not hide the excess, or the host can only guess (it then
+    doubles every list, which a dense pile pays for in pair slots for the rest of a run).
+    """
+    was_over = over(old)
+    values = tuple(
+        jnp.where(was_over, jnp.maximum(getattr(old, f), getattr(new, f)), getattr(new, f))
+        for f in fields
+    )
+    return eqx.tree_at(lambda q: tuple(getattr(q, f) for f in fields), new, values)
+
+
 def rebuild_lists(geometry, state: DEMState) -> DEMState:
-    """Rebuild every pair and wall list at the current positions (histories carried)."""
-    lists = tuple(build(pl, state.particles) for pl in state.pair_lists)
+    """Rebuild every pair and wall list at the current positions (histories carried).
+
+    After an overflow each list reports the largest need seen since (see
+    :func:`_keep_peak_need`)."""
+    lists = tuple(
+        _keep_peak_need(pl, build(pl, state.particles), ("count", "max_occupancy"), overflowed)
+        for pl in state.pair_lists
+    )
     wall_lists = tuple(
-        build_wall(wl, w, state.particles) for w, wl in zip(geometry, state.wall_lists)
+        _keep_peak_need(wl, build_wall(wl, w, state.particles), ("count",), wall_overflowed)
+        for w, wl in zip(geometry, state.wall_lists)
     )
     over = state.overflow
     for pl in lists:
