@@ -56,9 +56,9 @@ def _cell_hash(cells):
 
 
 def _candidates_brute(pl: PairList, x, active):
-    """(Nq, Nt) candidate global indices: every target; all count as one cell."""
+    """(Nq, Nt) candidate global indices: every target (one cell: ``same_cell`` None)."""
     cand = jnp.broadcast_to(pl.target[None, :], (pl.query.shape[0], pl.target.shape[0]))
-    return cand, jnp.ones(cand.shape, bool), 0
+    return cand, None, 0
 
 
 def _candidates_cell(pl: PairList, x, active):
@@ -66,8 +66,9 @@ def _candidates_cell(pl: PairList, x, active):
 
     Returns:
         cand (Nq, C * per_column) global target indices (-1 = none); same_cell (same
-        shape) True where the candidate lies in the query's own cell; and the fullest
-        column read by an active query (compare with ``per_column``).
+        shape, half lists only, else None) True where the candidate lies in the query's
+        own cell; and the fullest column read by an active query (compare with
+        ``per_column``).
     """
     h = pl.cell_size
     xt = x[pl.target]
@@ -92,6 +93,8 @@ def _candidates_cell(pl: PairList, x, active):
     hit = slot < end[..., None]
     slot = jnp.minimum(slot, pl.target.shape[0] - 1)
     cand = jnp.where(hit, sorted_target[slot], -1)
-    same_cell = sorted_key[slot] == own_key[:, None, None]
     n_q = pl.query.shape[0]
-    return cand.reshape(n_q, -1), same_cell.reshape(n_q, -1), max_occ
+    same_cell = None
+    if pl.half:
+        same_cell = (sorted_key[slot] == own_key[:, None, None]).reshape(n_q, -1)
+    return cand.reshape(n_q, -1), same_cell, max_occ

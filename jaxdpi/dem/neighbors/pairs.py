@@ -107,7 +107,8 @@ def _listed(pl: PairList, particles: Particles, cand, same_cell):
     gj = jnp.maximum(cand, 0)
     ok = (cand >= 0) & active[gi] & active[gj] & (gi != gj)
     if pl.half:
-        ok = ok & (~same_cell | (gj > gi))
+        once = gj > gi if same_cell is None else ~same_cell | (gj > gi)
+        ok = ok & once
         gi, gj = jnp.minimum(gi, gj), jnp.maximum(gi, gj)
     d2 = jnp.sum((x[gi] - x[gj]) ** 2, axis=-1)
     cutoff = _interaction_cutoff(r[gi], r[gj], pl.reach, pl.skin)
