@@ -33,14 +33,8 @@ import numpy as np
 
 import jaxdpi  # noqa: F401  (float64)
 from jaxdpi.cli import inhaler as cli
+from jaxdpi.dem.neighbors.cells import candidates_per_query
 from jaxdpi.dem.neighbors.pairs import build, build_staged
-
-
-def candidates_per_query(pl) -> int:
-    """Candidate slots a query reads per build (this code's cell layout)."""
-    from jaxdpi.dem.neighbors import cells
-
-    return cells.candidates_per_query(pl)
 
 
 def fresh_lists(run_dir):

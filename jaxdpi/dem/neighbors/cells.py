@@ -7,9 +7,10 @@ one binary search for each end of a column gives all its targets. A query reads 
 columns around its cell, at most ``per_column`` targets from each (9 x per_column
 candidates, against 27 x per-cell slots cell by cell: a column's fullest occupancy is well
 under three times a cell's). A half list (one species with itself, each pair once) reads
-only half the neighbourhood, 13 cells plus its own as 5 columns: the 4 columns (cx+1, cy-1..cy+1)
-and (cx, cy+1), and its own column from cz to cz+1; partners in its own cell are
-taken once by index order (``same_cell``). A build costs O(N log N) instead of O(Nq Nt).
+only half the neighbourhood, 13 cells plus its own as 5 columns: the 4 columns
+(cx+1, cy-1..cy+1) and (cx, cy+1), and its own column from cz to cz+1; partners in its
+own cell are taken once by index order (``same_cell``). A build costs O(N log N)
+instead of O(Nq Nt).
 
 ``max_occupancy`` reports the fullest column any active query reads, which the host
 compares with ``per_column`` (:func:`~.pairs.overflowed`).

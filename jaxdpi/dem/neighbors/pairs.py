@@ -62,9 +62,10 @@ def _compact(mask, columns, capacity, fill):
     Each output slot k gathers the (k+1)-th hit, found by a binary search in the running
     count of hits, instead of every entry scattering to its position: a cell list's mask
     holds many candidates per query (then 27 x per-cell, now 5-9 x per-column) of which
-    well under 1 % are hits, and XLA:CPU runs the scatter over all of them serially (measured on the full-dose inhaler's
-    API-API list, 491 400 candidates into 3906 slots: the fused listing + packing took
-    40 ms with the scatter, 21.5 ms with this gather; same result, bit for bit).
+    well under 1 % are hits, and XLA:CPU runs the scatter over all of them serially
+    (measured on the full-dose inhaler's API-API list, 491 400 candidates into 3906
+    slots: the fused listing + packing took 40 ms with the scatter, 21.5 ms with this
+    gather; same result, bit for bit).
     """
     if mask.shape[0] == 0:  # nothing to pack (e.g. no candidates at all)
         return jnp.zeros((), jnp.int32), tuple(jnp.full(capacity, fill, jnp.int32) for _ in columns)
