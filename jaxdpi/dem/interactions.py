@@ -8,21 +8,25 @@ exactly); wall forces are multiplied by the particle's w; gravity acts on m w.
 
 from __future__ import annotations
 
+import os
+from functools import partial
 from typing import NamedTuple
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxdpi import materials as mat
 from jaxdpi.dem.forces import (
+    SQRT_FIVE_SIXTHS,
     cohesion_magnitude,
     hamaker_sphere_sphere,
     hamaker_sphere_wall,
     hertz_mindlin_contact,
 )
 from jaxdpi.dem.neighbors import PairList
-from jaxdpi.dem.params import DEMConfig, DEMParams
+from jaxdpi.dem.params import PAIR_KERNELS, DEMConfig, DEMParams
 from jaxdpi.dem.particles import Particles
 
 
@@ -111,12 +115,107 @@ def _pair_terms(
     return f, t_i, t_j, contact.xi, contact.roll
 
 
-def pair_forces(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList, dt):
-    """Forces (N,3), torques (N,3) and the updated list for one PairList."""
+def _pair_forces_xla(config: DEMConfig, params: DEMParams, p: Particles, pl: PairList, dt):
+    """(force (N,3), torque (N,3), xi (P,3), roll (P,3)) of one PairList, pure JAX."""
     n = p.x.shape[0]
     f, t_i, t_j, xi, roll = _pair_terms(params, config, p, pl, pl.i, pl.j, pl.xi, pl.roll, dt)
     force = _segment_sum(f, pl.i, n, True) - _segment_sum(f, pl.j, n, False)
     torque = _segment_sum(t_i, pl.i, n, True) + _segment_sum(t_j, pl.j, n, False)
+    return force, torque, xi, roll
+
+
+_ROLLING_CODES = {"cdt": 0, "epsd2": 1, "none": 2}
+_CAP_CODES = {"liggghts": 0, "total": 1}
+
+
+@partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _pair_forces_native(config: DEMConfig, params: DEMParams, p: Particles, pl: PairList, dt):
+    """What :func:`_pair_forces_xla` returns, from the fused C++ kernel (CPU).
+
+    Same law, operation by operation (``jaxdpi/native/pair_kernel.cc``). Derivatives are
+    those of the JAX law (the custom JVP below), so ``grad`` and ``jvp`` see no change.
+    """
+    from jaxdpi.native import PAIR_TARGET, ensure_registered
+
+    ensure_registered()
+    n, cap = p.x.shape[0], pl.i.shape[0]
+    y_tab, g_tab = species_pair_table(params)
+    theta = params.soft_theta
+    f64 = jnp.float64
+    scalars = jnp.stack(
+        [
+            jnp.asarray(v, f64)
+            for v in (
+                y_tab[pl.species_i, pl.species_j],
+                g_tab[pl.species_i, pl.species_j],
+                mat.damping_beta(params.restitution),
+                params.mu_s / theta,
+                params.mu_r / theta,
+                params.hamaker,
+                params.s_min,
+                config.cohesion_range,
+                theta,
+                params.soft_shift,
+                params.soft_gap,
+                dt,
+                SQRT_FIVE_SIXTHS,
+            )
+        ]
+    )
+    vec_n, vec_p = jax.ShapeDtypeStruct((n, 3), f64), jax.ShapeDtypeStruct((cap, 3), f64)
+    call = jax.ffi.ffi_call(PAIR_TARGET, (vec_n, vec_n, vec_p, vec_p), vmap_method="sequential")
+    return call(
+        p.x, p.v, p.omega, p.radius, p.mass, p.weight,
+        pl.i.astype(jnp.int32), pl.j.astype(jnp.int32), pl.xi, pl.roll, scalars,
+        rolling_model=np.int64(_ROLLING_CODES[config.rolling_model]),
+        tangential_cap=np.int64(_CAP_CODES[config.tangential_cap]),
+        cohesion=np.int64(bool(config.cohesion)),
+        scale_rolling=np.int64(bool(config.scale_rolling)),
+    )  # fmt: skip
+
+
+@_pair_forces_native.defjvp
+def _pair_forces_native_jvp(config, primals, tangents):
+    # Tangents from the JAX law; its primal output is not used (the native one is).
+    _, tangent_out = jax.jvp(partial(_pair_forces_xla, config), primals, tangents)
+    return _pair_forces_native(config, *primals), tangent_out
+
+
+def _use_native(config: DEMConfig) -> bool:
+    kernel = config.pair_kernel
+    if kernel == "auto":  # $JAXDPI_PAIR_KERNEL (xla/native) decides for every 'auto' config
+        kernel = os.environ.get("JAXDPI_PAIR_KERNEL", "auto") or "auto"
+        if kernel not in PAIR_KERNELS:
+            raise ValueError(
+                f"$JAXDPI_PAIR_KERNEL must be one of {', '.join(PAIR_KERNELS)}, got {kernel!r}"
+            )
+    if kernel == "xla":
+        return False
+    if kernel == "auto":
+        from jaxdpi.native import available
+
+        return jax.default_backend() == "cpu" and available()
+    if jax.default_backend() != "cpu":
+        raise ValueError(
+            f"pair_kernel='native' runs on the CPU only; the default backend is "
+            f"{jax.default_backend()!r} (use 'auto' or 'xla')"
+        )
+    return True
+
+
+def resolved_pair_kernel(config: DEMConfig) -> str:
+    """'native' or 'xla': the pair kernel ``config.pair_kernel`` selects on this machine."""
+    return "native" if _use_native(config) else "xla"
+
+
+def pair_forces(params: DEMParams, config: DEMConfig, p: Particles, pl: PairList, dt):
+    """Forces (N,3), torques (N,3) and the updated list for one PairList.
+
+    ``config.pair_kernel`` picks the JAX law or the fused native kernel (same results to
+    round-off, ``tests/test_native_pair_kernel.py``).
+    """
+    kernel = _pair_forces_native if _use_native(config) else _pair_forces_xla
+    force, torque, xi, roll = kernel(config, params, p, pl, dt)
     return force, torque, eqx.tree_at(lambda q: (q.xi, q.roll), pl, (xi, roll))
 
 

@@ -17,6 +17,8 @@ import numpy as np
 from jaxdpi import materials as mat
 from jaxdpi.dem.forces import TANGENTIAL_CAPS
 
+PAIR_KERNELS = ("xla", "native", "auto")
+
 
 class DEMParams(eqx.Module):
     """Physical parameters of a DEM system (SI units). Species index 0 = carrier, 1 = API.
@@ -185,6 +187,14 @@ class DEMConfig:
             damped Hertz force; the dashpot is added on top while sticking. 'total': the
             whole spring + dashpot force is capped at mu_s max(F_n, 0), so |F_t| never
             exceeds mu_s times the repulsive normal force (rigid-body Coulomb friction).
+        pair_kernel: how particle-pair forces are evaluated. 'auto' (default): the
+            environment variable ``JAXDPI_PAIR_KERNEL`` ('xla' or 'native') if set, else
+            'native' when the default backend is the CPU and the kernel builds, else 'xla'. 'xla':
+            the JAX pair law of :mod:`jaxdpi.dem.interactions`. 'native': the same law in
+            one fused, vectorised C++ pass (:mod:`jaxdpi.native`, built on first use with
+            the machine's C++ compiler; CPU only; an error when it cannot be built). Both
+            agree to round-off (``tests/test_native_pair_kernel.py``); derivatives always
+            come from the JAX law.
     """
 
     rolling_model: str = "cdt"
@@ -196,6 +206,7 @@ class DEMConfig:
     neighbor_method: str = "auto"
     capacity_margin: float = 1.3
     tangential_cap: str = "liggghts"
+    pair_kernel: str = "auto"
 
     def __post_init__(self):
         if self.rolling_model not in ("cdt", "epsd2", "none"):
@@ -205,6 +216,10 @@ class DEMConfig:
         if self.tangential_cap not in TANGENTIAL_CAPS:
             raise ValueError(
                 f"tangential_cap must be 'liggghts' or 'total', got {self.tangential_cap!r}"
+            )
+        if self.pair_kernel not in PAIR_KERNELS:
+            raise ValueError(
+                f"pair_kernel must be one of {', '.join(map(repr, PAIR_KERNELS))}, got {self.pair_kernel!r}"
             )
         if self.neighbor_method not in ("auto", "brute", "cell"):
             raise ValueError(

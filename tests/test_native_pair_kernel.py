@@ -1,0 +1,171 @@
+"""The fused C++ pair kernel (jaxdpi/native) against the JAX pair law it restates.
+
+Reference: :func:`jaxdpi.dem.interactions._pair_forces_xla`, the validated JAX law (its
+force laws have their own analytic tests). The native kernel must give the same forces,
+torques and histories to round-off for every option of the law, the same trajectory,
+and (through its custom JVP) the same derivatives, batched or not.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxdpi import native
+from jaxdpi.dem import DEMConfig, DEMParams, PlaneWall, Simulation, make_particles
+from jaxdpi.dem.integrate import verlet_step
+from jaxdpi.dem.interactions import _pair_forces_native, _pair_forces_xla, pair_forces
+
+pytestmark = pytest.mark.skipif(
+    not native.available(), reason="no C++ compiler here: the native kernel cannot be built"
+)
+
+R_CARRIER, R_API = 35e-6, 2.5e-6
+
+
+def carrier_with_api(n_api=60, seed=0, spread=0.3e-6):
+    """One carrier at the origin with ``n_api`` API on its surface, overlapping or just
+    apart (gaps within +-``spread``), random velocities, spins and weights 1-5."""
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n_api, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    x = np.vstack(
+        [[0.0, 0.0, 0.0], d * (R_CARRIER + R_API - rng.uniform(-spread, spread, (n_api, 1)))]
+    )
+    radius = np.r_[R_CARRIER, np.full(n_api, R_API)]
+    return make_particles(
+        x,
+        radius,
+        species=np.r_[0, np.ones(n_api, int)],
+        v=rng.normal(scale=0.3, size=x.shape),
+        omega=rng.normal(scale=1e4, size=x.shape),
+        weight=np.r_[1.0, rng.integers(1, 6, n_api).astype(float)],
+    )
+
+
+def with_random_histories(pl, rng):
+    return eqx.tree_at(
+        lambda q: (q.xi, q.roll),
+        pl,
+        (
+            jnp.asarray(rng.normal(scale=1e-8, size=pl.xi.shape)),
+            jnp.asarray(rng.normal(scale=1e-3, size=pl.roll.shape)),
+        ),
+    )
+
+
+def relative_error(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(a))), 1e-300))
+
+
+@pytest.mark.parametrize(
+    "rolling, cap, cohesion, scale_rolling",
+    list(itertools.product(("cdt", "epsd2", "none"), ("liggghts", "total"), (True, False), (True,)))
+    + [("cdt", "liggghts", True, False), ("epsd2", "total", True, False)],
+)
+def test_native_pair_kernel_equals_the_jax_law_for_every_option(
+    rolling, cap, cohesion, scale_rolling
+):
+    cfg = DEMConfig(
+        skin=1e-6,
+        rolling_model=rolling,
+        tangential_cap=cap,
+        cohesion=cohesion,
+        scale_rolling=scale_rolling,
+    )
+    # Softened cohesion (theta, shift, soft gap) so that both branches of the law are hit.
+    params = DEMParams.create(hamaker=1e-19, gravity=(0, 0, 0))
+    params = eqx.tree_at(
+        lambda q: (q.soft_theta, q.soft_shift, q.soft_gap),
+        params,
+        (jnp.asarray(0.5), jnp.asarray(2e-10), jnp.asarray(1e-9)),
+    )
+    p = carrier_with_api()
+    sim = Simulation(p, params, config=cfg, dt=1e-9, overlap_tolerance=10.0)
+    state = sim.init_state()
+    rng = np.random.default_rng(1)
+    for pl in state.pair_lists:
+        assert pl.capacity > int(pl.count) > 0  # empty slots are part of the check
+        pl = with_random_histories(pl, rng)
+        ref = jax.jit(lambda q, pl: _pair_forces_xla(cfg, params, q, pl, 1e-9))(state.particles, pl)
+        out = jax.jit(lambda q, pl: _pair_forces_native(cfg, params, q, pl, 1e-9))(
+            state.particles, pl
+        )
+        for name, a, b in zip(("force", "torque", "xi", "roll"), ref, out):
+            if float(jnp.max(jnp.abs(a))) == 0.0:
+                assert float(jnp.max(jnp.abs(b))) == 0.0, name
+                continue
+            assert relative_error(a, b) < 1e-13, (pl.name, name, relative_error(a, b))
+
+
+def test_native_and_jax_laws_give_one_trajectory_with_a_wall():
+    """300 Verlet steps of the agglomerate falling onto a cohesive wall at 0.5 m/s."""
+    p = carrier_with_api(n_api=80, spread=0.05e-6)
+    p = eqx.tree_at(lambda q: q.v, p, jnp.broadcast_to(jnp.array([0.0, 0.0, -0.5]), p.v.shape))
+    p = eqx.tree_at(lambda q: q.x, p, p.x + jnp.array([0.0, 0.0, R_CARRIER + 0.1e-6]))
+    params = DEMParams.create(hamaker=1e-19)
+    wall = (PlaneWall([0, 0, 0], [0, 0, 1], cohesive=True),)
+    finals = {}
+    for kernel in ("xla", "native"):
+        cfg = DEMConfig(skin=1e-6, pair_kernel=kernel)
+        sim = Simulation(p, params, walls=wall, config=cfg, dt=2e-9, overlap_tolerance=10.0)
+        run = jax.jit(
+            lambda s, cfg=cfg, sim=sim: jax.lax.fori_loop(
+                0, 300, lambda _, q: verlet_step(params, cfg, sim.walls, q, sim.dt), s
+            )
+        )
+        finals[kernel] = run(sim.init_state())
+    a, b = finals["xla"].particles, finals["native"].particles
+    assert float(jnp.max(a.v[0, 2])) > -0.5  # the carrier hit the wall: forces did act
+    assert float(jnp.max(jnp.abs(a.x - b.x))) < 1e-12 * R_CARRIER
+    assert relative_error(a.v, b.v) < 1e-10
+    assert relative_error(a.omega, b.omega) < 1e-10
+
+
+def test_native_kernel_derivatives_and_batches_are_the_jax_laws():
+    p = carrier_with_api(n_api=40)
+    cfg_n = DEMConfig(skin=1e-6, pair_kernel="native")
+    cfg_x = dataclasses.replace(cfg_n, pair_kernel="xla")
+    params = DEMParams.create(hamaker=1e-19, gravity=(0, 0, 0))
+    state = Simulation(p, params, config=cfg_x, dt=1e-9, overlap_tolerance=10.0).init_state()
+    pl = state.pair_lists[-1]  # API-API
+
+    def observable(log_a, cfg):
+        q = eqx.tree_at(lambda r: r.hamaker, params, jnp.exp(log_a))
+        force, torque, _ = pair_forces(q, cfg, state.particles, pl, 1e-9)
+        return jnp.sum(force[:, 0] * state.particles.x[:, 1]) + jnp.sum(torque**2)
+
+    x0 = jnp.log(1e-19)
+    g_native = jax.grad(observable)(x0, cfg_n)
+    g_xla = jax.grad(observable)(x0, cfg_x)
+    assert float(g_xla) != 0.0
+    assert abs(float(g_native - g_xla)) <= 1e-12 * abs(float(g_xla))
+    batch = jnp.log(jnp.array([3e-20, 1e-19, 3e-19]))
+    v_native = jax.vmap(lambda a: observable(a, cfg_n))(batch)
+    v_xla = jnp.stack([observable(a, cfg_x) for a in batch])
+    assert relative_error(v_xla, v_native) < 1e-12
+
+
+def test_a_misspelt_pair_kernel_is_refused_by_name():
+    with pytest.raises(ValueError, match="pair_kernel must be one of 'xla', 'native', 'auto'"):
+        DEMConfig(pair_kernel="fast")
+
+
+def test_auto_takes_the_native_kernel_here_unless_the_environment_says_otherwise(monkeypatch):
+    from jaxdpi.dem.interactions import resolved_pair_kernel
+
+    monkeypatch.delenv("JAXDPI_PAIR_KERNEL", raising=False)
+    assert resolved_pair_kernel(DEMConfig()) == "native"  # a CPU with a compiler
+    monkeypatch.setenv("JAXDPI_PAIR_KERNEL", "xla")
+    assert resolved_pair_kernel(DEMConfig()) == "xla"
+    assert resolved_pair_kernel(DEMConfig(pair_kernel="native")) == "native"  # explicit wins
+    monkeypatch.setenv("JAXDPI_PAIR_KERNEL", "quick")
+    with pytest.raises(ValueError, match="JAXDPI_PAIR_KERNEL must be one of"):
+        resolved_pair_kernel(DEMConfig())
