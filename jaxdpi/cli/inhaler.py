@@ -131,6 +131,14 @@ def schema():
                 "INHALER_NOTES.md)",
                 gt=0,
             ),
+            "dem_pair_kernel": Key(
+                "auto",
+                str,
+                "",
+                "pair-force kernel: 'auto' = fused C++ ('native') on a CPU with a compiler, "
+                "else 'xla'; same forces to round-off",
+                choices=("auto", "native", "xla"),
+            ),
         },
         "run": {
             "end_time": Key(
@@ -341,8 +349,18 @@ def coupled_setup(cfg, gas, dem_params, dem_config, walls, dem_dt, drag_mode=Non
     )
 
 
+# Keys that choose how, not what, is computed: a checkpoint resumes whatever they are
+# (a run may be resumed on a machine without a compiler, or on a GPU).
+_NOT_SETTINGS = {"coupling": ("dem_pair_kernel",)}
+
+
 def _settings_json(cfg) -> dict:
-    return json.loads(json.dumps(cfg))
+    """The settings a resume must repeat: the config, less :data:`_NOT_SETTINGS`."""
+    out = json.loads(json.dumps(cfg))
+    for section, keys in _NOT_SETTINGS.items():
+        for key in keys:
+            out.get(section, {}).pop(key, None)
+    return out
 
 
 def coupled_start(
@@ -427,7 +445,9 @@ def _dem_config(cfg):
     # The skin only decides how often the lists are rebuilt and how many empty slots
     # they carry; the forces are the same for any skin (tests/test_list_regrowth.py).
     return DEMConfig(
-        tangential_cap=cfg["params"]["tangential_cap"], skin=cfg["coupling"]["dem_skin"]
+        tangential_cap=cfg["params"]["tangential_cap"],
+        skin=cfg["coupling"]["dem_skin"],
+        pair_kernel=cfg["coupling"].get("dem_pair_kernel", "auto"),  # runs before this key: auto
     )
 
 
@@ -512,6 +532,7 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     from jaxdpi import cfd
     from jaxdpi.cfd import _diagnostics, _run, figures
     from jaxdpi.cli import config
+    from jaxdpi.dem.interactions import resolved_pair_kernel
     from jaxdpi.geometry import ScreenHalerGeometry
     from jaxdpi.io import hdf5_fields, inhaler_results, xdmf_fields, xdmf_particles
     from jaxdpi.io.atomic import atomic_write_text
@@ -593,7 +614,8 @@ def main(args) -> int:  # noqa: C901 - one linear script of a run
     say(
         f"[inhaler] {n} particles, gas grid {setup.gas.config.shape}, dt_CFD = {gas_dt:.3g} s, "
         f"K = {setup.config.substeps} DEM steps of {float(setup.dt_dem):.3g} s, "
-        f"{n_chunks} outputs of {steps_per_chunk} coupling steps"
+        f"{n_chunks} outputs of {steps_per_chunk} coupling steps, "
+        f"{resolved_pair_kernel(setup.dem_config)} pair kernel"
     )
     series, frames_x, frames_t, snapshots = {}, [], [], []
     start_chunk, stats = 0, None
