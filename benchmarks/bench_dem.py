@@ -15,6 +15,11 @@ Throughput = particles x steps / wall time of the timed run, compile excluded (a
 run compiles every kernel, list rebuilds included). Both codes pinned to one core.
 
     python benchmarks/bench_dem.py [--workloads b,a] [--nsteps 2000] [--core 0] [--repeats 3]
+        [--pair-kernels auto]     # e.g. xla native: both timed in one run, same core
+
+``--pair-kernels`` picks ``DEMConfig.pair_kernel`` (the JAX pair law 'xla', the fused C++
+kernel 'native', or 'auto'); with several, each workload is timed with each in turn and
+the RESULT names carry the kernel (``agglomerates_native_pps``, ...).
 
 Ends with ``RESULT name=value`` lines.
 """
@@ -48,6 +53,13 @@ def _parse(argv):
         "--no-lammps", action="store_true", help="skip LAMMPS even when lmp is available"
     )
     ap.add_argument("--anchors", default=None, help="folder with the LAMMPS anchor inputs")
+    ap.add_argument(
+        "--pair-kernels",
+        nargs="+",
+        default=["auto"],
+        choices=("auto", "native", "xla"),
+        help="DEMConfig.pair_kernel values to time (default: auto)",
+    )
     return ap.parse_args(argv)
 
 
@@ -87,12 +99,15 @@ def load_system(workload, anchor_dir):
     return particles, walls, config, params, dt, max_speed
 
 
-def time_jaxdpi(workload, anchor_dir, nsteps, repeats):
+def time_jaxdpi(workload, anchor_dir, nsteps, repeats, pair_kernel="auto"):
+    import dataclasses
+
     import jax
 
     from jaxdpi.dem import Simulation
 
     particles, walls, config, params, dt, max_speed = load_system(workload, anchor_dir)
+    config = dataclasses.replace(config, pair_kernel=pair_kernel)
     sim = Simulation(
         particles,
         params,
@@ -146,13 +161,19 @@ def main(argv=None) -> int:
     names = {"b": "agglomerates", "a": "packing"}
     results = []
     for w in [s.strip() for s in args.workloads.split(",") if s.strip()]:
-        ours = time_jaxdpi(w, anchor_dir, args.nsteps, args.repeats)
-        print(
-            f"({w}) {names[w]}: jaxdpi {ours['pps']:.3e} particle-steps/s (median of {args.repeats}, "
-            f"runs {[f'{v:.3e}' for v in ours['all']]}), {ours['seconds']:.2f} s for {args.nsteps} steps, "
-            f"{ours['rebuilds_per_run']} list rebuilds, pairs {ours['pairs']}, setup+compile {ours['setup_s']:.1f} s"
-        )
-        results.append((f"{names[w]}_pps", ours["pps"]))
+        ours = None
+        for kernel in args.pair_kernels:
+            timed = time_jaxdpi(w, anchor_dir, args.nsteps, args.repeats, kernel)
+            tag = "" if len(args.pair_kernels) == 1 else f"_{kernel}"
+            print(
+                f"({w}) {names[w]}: jaxdpi [pair_kernel {kernel}] {timed['pps']:.3e} particle-steps/s "
+                f"(median of {args.repeats}, runs {[f'{v:.3e}' for v in timed['all']]}), "
+                f"{timed['seconds']:.2f} s for {args.nsteps} steps, {timed['rebuilds_per_run']} list "
+                f"rebuilds, pairs {timed['pairs']}, setup+compile {timed['setup_s']:.1f} s"
+            )
+            results.append((f"{names[w]}{tag}_pps", timed["pps"]))
+            timed["kernel"] = kernel
+            ours = timed if ours is None or timed["pps"] > ours["pps"] else ours
         if use_lammps:
             lmp = run_lammps(
                 w,
@@ -164,7 +185,7 @@ def main(argv=None) -> int:
             ratio = ours["pps"] / lmp["particle_steps_per_s_median"]
             print(
                 f"({w}) {names[w]}: LAMMPS {lmp['particle_steps_per_s_median']:.3e} particle-steps/s "
-                f"({lmp.get('model', '')}, {lmp.get('lammps_version', '')}); jaxdpi / LAMMPS = {ratio:.3f}"
+                f"({lmp.get('model', '')}, {lmp.get('lammps_version', '')}); jaxdpi [{ours['kernel']}] / LAMMPS = {ratio:.3f}"
             )
             results.append((f"{names[w]}_lammps_pps", lmp["particle_steps_per_s_median"]))
             results.append((f"{names[w]}_ratio_vs_lammps", ratio))
