@@ -178,7 +178,7 @@ def shrunk_to_need(
     state,
     geometry,
     slack: float = 4.0,
-    headroom: float = 2.0,
+    headroom: float = 3.0,
     min_saving: int = 20_000,
     floor: int = 32,
 ):
@@ -195,7 +195,7 @@ def shrunk_to_need(
     Proposed cuts: a list's capacity when it exceeds ``slack`` x the need, to
     ``headroom`` x the need but not below ``floor`` slots (a small list costs nothing,
     and two carriers meeting must not overflow one cut to 2 slots); a cell list's
-    per-column slots when they are at least twice the fullest column, to 1.5 x it (each
+    per-column slots when they are at least 3x the fullest column, to 2.5x it (each
     query reads 9 x per-column candidates at every build, 5 x for a half list, the cost
     that dominates a flying dose). Nothing is ever cut below the pairs a
     list holds now, so contents and contact histories are kept and only padding goes:
@@ -228,8 +228,12 @@ def shrunk_to_need(
         saving += pl.capacity - cut_to
         if pl.method == "cell":
             occupancy = max(int(fresh.max_occupancy), 1)
-            if pl.per_column >= 2 * occupancy:
-                sizes["pair_lists"][k][1] = math.ceil(1.5 * occupancy)
+            # Generous: a flying dose's fullest column and wall contacts swing 2-5x within
+            # one output, and with 1.5x / 2x headroom 9 of 11 cuts on the 20-carrier full
+            # runs were regrown within the next output (each cut and regrowth one
+            # recompilation; logs in experiments/results/inhaler_methods_dose20/logs/).
+            if pl.per_column >= 3 * occupancy:
+                sizes["pair_lists"][k][1] = math.ceil(2.5 * occupancy)
                 saving += pl.query.shape[0] * len(columns(pl.half)) * (
                     pl.per_column - sizes["pair_lists"][k][1]
                 )
