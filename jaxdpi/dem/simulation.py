@@ -18,7 +18,7 @@ from jaxdpi.dem import checks, chunks, integrate
 from jaxdpi.dem.checks import _OVERLAP, _OVERLAP_BATCH, NonFiniteStateError
 from jaxdpi.dem.integrate import DEMState
 from jaxdpi.dem.neighbors import allocate_pair_lists, allocate_wall_lists, build, resize_wall_list
-from jaxdpi.dem.neighbors.sizing import _resize
+from jaxdpi.dem.neighbors.sizing import _resize, rounded_capacity
 from jaxdpi.dem.params import DEMConfig, DEMParams, broadcast_params, validate_params
 from jaxdpi.dem.particles import Particles
 from jaxdpi.dem.timestep import advise, check_time_step
@@ -180,7 +180,11 @@ class Simulation:
         for pl in state.pair_lists:
             need = int(np.max(np.asarray(_COUNT_BATCH(pl, stacked_particles).count)))
             most = pl.query.shape[0] * pl.target.shape[0]
-            cap = min(int(np.ceil(need * headroom)) + 32, most if not pl.half else most // 2 + 1)
+            # rounded: members of one recipe then share shapes (and compiled programs)
+            cap = min(
+                rounded_capacity(np.ceil(need * headroom) + 32),
+                most if not pl.half else most // 2 + 1,
+            )
             lists.append(_resize(pl, n, max(cap, 8), pl.per_column))
         walls = tuple(resize_wall_list(wl, n, n) for wl in state.wall_lists)
         return eqx.tree_at(lambda s: (s.pair_lists, s.wall_lists), state, (tuple(lists), walls))

@@ -50,6 +50,21 @@ def _per_member(fn, tree, batched):
     return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *[fn(m) for m in members])
 
 
+def rounded_capacity(capacity: int) -> int:
+    """``capacity`` rounded up to a coarse grid: multiples of 32 up to 1024, above that
+    steps of 1/16 of the power of two below it (at most ~6 % more slots).
+
+    List sizes are array shapes, and every new shape compiles the programs again (an
+    impact's first steps: ~17 s on the 2-core VM). Systems of one layout whose lists
+    differ by a few pairs (another agglomerate of the same recipe, the next point of a
+    sweep) then share their shapes and compiled programs. Extra slots are padding: they
+    change no force (tests/test_list_regrowth.py).
+    """
+    capacity = int(capacity)
+    step = 32 if capacity <= 1024 else 1 << (capacity.bit_length() - 5)
+    return -(-capacity // step) * step
+
+
 def grow_until_fits(pl: PairList, particles: Particles, margin: float, batched=False) -> PairList:
     """Rebuild ``pl``; while it overflows, enlarge its capacities and rebuild (host side).
 
@@ -64,9 +79,13 @@ def grow_until_fits(pl: PairList, particles: Particles, margin: float, batched=F
         occ = int(np.max(np.asarray(new.max_occupancy)))
         if not bool(np.any(np.asarray(overflowed(new)))):
             return new
-        capacity = max(pl.capacity, int(np.ceil(count * margin)) + 8)
-        per_column = max(pl.per_column, int(np.ceil(occ * margin)) + 1) if pl.method == "cell" else 1
-        pl = _per_member(partial(_resize, n=n, capacity=capacity, per_column=per_column), pl, batched)
+        capacity = max(pl.capacity, rounded_capacity(np.ceil(count * margin) + 8))
+        per_column = (
+            max(pl.per_column, int(np.ceil(occ * margin)) + 1) if pl.method == "cell" else 1
+        )
+        pl = _per_member(
+            partial(_resize, n=n, capacity=capacity, per_column=per_column), pl, batched
+        )
 
 
 def allocate_pair_lists(particles: Particles, *, interactions, reach, skin, method, margin):
@@ -118,6 +137,6 @@ def allocate_pair_lists(particles: Particles, *, interactions, reach, skin, meth
         pl = grow_until_fits(pl, particles, margin)
         # Shrink to the need: the force kernel visits every slot, empty or not.
         per_column = int(np.ceil(int(pl.max_occupancy) * margin)) + 1 if use == "cell" else 1
-        pl = _resize(pl, n, int(np.ceil(int(pl.count) * margin)) + 8, per_column)
+        pl = _resize(pl, n, rounded_capacity(np.ceil(int(pl.count) * margin) + 8), per_column)
         lists.append(grow_until_fits(pl, particles, margin))
     return tuple(lists)

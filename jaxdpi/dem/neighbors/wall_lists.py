@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxdpi.dem.neighbors.pairs import _carry_history, _compact
-from jaxdpi.dem.neighbors.sizing import _kept, _per_member
+from jaxdpi.dem.neighbors.sizing import _kept, _per_member, rounded_capacity
 from jaxdpi.dem.particles import Particles
 
 
@@ -74,6 +74,12 @@ def wall_overflowed(wl: WallList):
     return wl.count > wl.capacity
 
 
+def _rounded_wall_capacity(capacity, n: int) -> int:
+    """:func:`~jaxdpi.dem.neighbors.sizing.rounded_capacity`, but not past one slot per
+    particle unless ``capacity`` itself asks for more (shared shapes, no wasted slots)."""
+    return max(int(capacity), min(rounded_capacity(capacity), n))
+
+
 def grow_wall_until_fits(
     wl: WallList, wall, particles: Particles, margin, batched=False
 ) -> WallList:
@@ -84,7 +90,9 @@ def grow_wall_until_fits(
         new = builder(wl, wall, particles)
         if not bool(np.any(np.asarray(wall_overflowed(new)))):
             return new
-        capacity = int(np.ceil(int(np.max(np.asarray(new.count))) * margin)) + 8
+        capacity = _rounded_wall_capacity(
+            np.ceil(int(np.max(np.asarray(new.count))) * margin) + 8, n
+        )
         wl = _per_member(partial(resize_wall_list, n=n, capacity=capacity), wl, batched)
 
 
@@ -99,6 +107,6 @@ def allocate_wall_lists(particles: Particles, walls, *, reach, skin, margin):
     for wall in walls:
         wl = grow_wall_until_fits(empty_wall_list(n, 16, reach, skin), wall, particles, margin)
         # Room for the wall to gather more particles later (a settling pile, a tube).
-        capacity = max(16, int(np.ceil(int(wl.count) * margin)) + 8)
+        capacity = max(16, _rounded_wall_capacity(np.ceil(int(wl.count) * margin) + 8, n))
         out.append(grow_wall_until_fits(resize_wall_list(wl, n, capacity), wall, particles, margin))
     return tuple(out)
