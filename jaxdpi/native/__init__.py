@@ -8,8 +8,8 @@ once per pair.
 
 Building needs a C++17 compiler (``$CXX``, else ``c++``/``g++``) and the XLA FFI headers
 that ship with jaxlib (``jax.ffi.include_dir()``). The shared library is cached under
-``$JAXDPI_CACHE_DIR`` (default ``~/.cache/jaxdpi``), keyed by the source and the jaxlib
-version, so it is built once per machine. No compiler: :func:`available` is False and
+``$JAXDPI_CACHE_DIR`` (default ``~/.cache/jaxdpi``), keyed by the source, the jaxlib
+version, the compiler flags and the CPU's features, so it is built once per machine. No compiler: :func:`available` is False and
 the callers keep the pure-JAX path (``DEMConfig.pair_kernel = "auto"``).
 """
 
