@@ -1,7 +1,7 @@
-"""The fused C++ pair kernel (jaxdpi/native) against the JAX pair law it restates.
+"""The fused C++ pair and wall kernels (jaxdpi/native) against the JAX laws they restate.
 
-Reference: :func:`jaxdpi.dem.interactions._pair_forces_xla`, the validated JAX law (its
-force laws have their own analytic tests). The native kernel must give the same forces,
+References: :func:`jaxdpi.dem.interactions._pair_forces_xla` and ``_wall_law_xla``, the
+validated JAX laws (their force laws have their own analytic tests). The native kernel must give the same forces,
 torques and histories to round-off for every option of the law, the same trajectory,
 and (through its custom JVP) the same derivatives, batched or not.
 """
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import os
 
 import equinox as eqx
 import jax
@@ -20,7 +21,13 @@ import pytest
 from jaxdpi import native
 from jaxdpi.dem import DEMConfig, DEMParams, PlaneWall, Simulation, make_particles
 from jaxdpi.dem.integrate import verlet_step
-from jaxdpi.dem.interactions import _pair_forces_native, _pair_forces_xla, pair_forces
+from jaxdpi.dem.interactions import (
+    _pair_forces_native,
+    _pair_forces_xla,
+    pair_forces,
+    wall_forces,
+)
+from jaxdpi.dem.walls import CylinderWall, DiskWall
 
 pytestmark = pytest.mark.skipif(
     not native.available(), reason="no C++ compiler here: the native kernel cannot be built"
@@ -105,6 +112,121 @@ def test_native_pair_kernel_equals_the_jax_law_for_every_option(
             assert relative_error(a, b) < 1e-13, (pl.name, name, relative_error(a, b))
 
 
+def particles_near_walls(seed=0, n=120):
+    """Carriers and API (weights 1-5) in a tube of radius 0.2 mm closed by a disk at
+    z = 0 and with a lid (a plane) at z = 0.8 mm: touching, just apart (gaps within the
+    cohesion range) and out of reach of each wall, random velocities and spins."""
+    rng = np.random.default_rng(seed)
+    species = rng.integers(0, 2, n)
+    radius = np.where(species == 0, R_CARRIER, R_API)
+    phi = rng.uniform(0, 2 * np.pi, n)
+    gap = rng.uniform(-0.2e-6, 0.6e-6, n) * (rng.uniform(size=n) < 0.7)
+    which = rng.integers(0, 3, n)  # next to the tube, the disk or the plane
+    rho = np.where(which == 0, 0.2e-3 - radius - gap, rng.uniform(0, 0.1e-3, n))
+    x = np.stack([rho * np.cos(phi), rho * np.sin(phi), rng.uniform(0.1e-3, 0.5e-3, n)], 1)
+    x[which == 1, 2] = (radius + gap)[which == 1]
+    x[which == 2, 2] = (0.8e-3 - radius - gap)[which == 2]
+    x[:5] = [[0.3e-3, 0.1e-3 * k, -1e-3] for k in range(5)]  # beside the disk, below the
+    # tube: infinite distances
+    return make_particles(
+        x,
+        radius,
+        species=species,
+        v=rng.normal(scale=0.3, size=x.shape),
+        omega=rng.normal(scale=1e4, size=x.shape),
+        weight=rng.integers(1, 6, n).astype(float),
+    )
+
+
+@pytest.mark.parametrize(
+    "rolling, cap, cohesion, scale_rolling",
+    list(itertools.product(("cdt", "epsd2", "none"), ("liggghts", "total"), (True,), (True,)))
+    + [("cdt", "liggghts", False, True), ("epsd2", "total", True, False)],
+)
+def test_native_wall_kernel_equals_the_jax_law_for_every_option(
+    rolling, cap, cohesion, scale_rolling
+):
+    cfg = DEMConfig(
+        skin=1e-6,
+        rolling_model=rolling,
+        tangential_cap=cap,
+        cohesion=cohesion,
+        scale_rolling=scale_rolling,
+    )
+    params = DEMParams.create(hamaker=1e-19, gravity=(0, 0, 0))
+    params = eqx.tree_at(
+        lambda q: (q.soft_theta, q.soft_shift, q.soft_gap),
+        params,
+        (jnp.asarray(0.5), jnp.asarray(2e-10), jnp.asarray(1e-9)),
+    )
+    p = particles_near_walls()
+    walls = (
+        CylinderWall([0, 0, 0], [0, 0, 1], 0.2e-3, 1e-3, cohesive=cohesion),
+        DiskWall([0, 0, 0], [0, 0, 1], 0.2e-3, cohesive=False),
+        PlaneWall([0, 0, 0.8e-3], [0, 0, -1], cohesive=cohesion),
+    )
+    # the particles may overlap each other (pairs are not what is tested here)
+    sim = Simulation(p, params, walls=walls, config=cfg, dt=1e-9, overlap_tolerance=1e9)
+    state = sim.init_state()
+    rng = np.random.default_rng(2)
+    wall_lists = tuple(with_random_histories(wl, rng) for wl in state.wall_lists)
+    counts = [int(wl.count) for wl in wall_lists]
+    assert all(0 < c < wl.capacity for c, wl in zip(counts, wall_lists)), counts  # empty slots
+    out = {}
+    for kernel in ("xla", "native"):
+        c = dataclasses.replace(cfg, pair_kernel=kernel)
+        out[kernel] = jax.jit(lambda q, wl, c=c: wall_forces(params, c, q, walls, wl, 1e-9))(
+            state.particles, wall_lists
+        )
+    ref, new = out["xla"], out["native"]
+    assert float(jnp.max(jnp.abs(ref[0]))) > 0.0
+    for name, a, b in (("force", ref[0], new[0]), ("torque", ref[1], new[1])):
+        assert relative_error(a, b) < 1e-13, (name, relative_error(a, b))
+    for k, (wa, wb) in enumerate(zip(ref[2], new[2])):
+        for name in ("xi", "roll"):
+            a, b = getattr(wa, name), getattr(wb, name)
+            if float(jnp.max(jnp.abs(a))) == 0.0:
+                assert float(jnp.max(jnp.abs(b))) == 0.0, (k, name)
+                continue
+            assert relative_error(a, b) < 1e-13, (k, name, relative_error(a, b))
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: no second thread to share")
+def test_a_list_shared_over_threads_gives_the_outputs_of_one_thread(monkeypatch):
+    """Chunks of 16 slots (the pair lists here hold 96-1700 slots, the walls' 360) are
+    shared over XLA's thread pool; every output must be the one-thread output bit for
+    bit, and the JAX law's to round-off."""
+    from jaxdpi.dem import interactions
+
+    cfg = DEMConfig(skin=1e-6)
+    params = DEMParams.create(hamaker=1e-19, gravity=(0, 0, 0))
+    p = particles_near_walls(seed=5, n=360)
+    walls = (
+        CylinderWall([0, 0, 0], [0, 0, 1], 0.2e-3, 1e-3, cohesive=True),
+        DiskWall([0, 0, 0], [0, 0, 1], 0.2e-3),
+        PlaneWall([0, 0, 0.8e-3], [0, 0, -1], cohesive=True),
+    )
+    sim = Simulation(p, params, walls=walls, config=cfg, dt=1e-9, overlap_tolerance=1e9)
+    state = sim.init_state()
+    outs = {}
+    for kernel, chunk in (("native", 16), ("native", 10**9), ("xla", 16)):
+        monkeypatch.setattr(interactions, "NATIVE_CHUNK_SLOTS", chunk)
+        c = dataclasses.replace(cfg, pair_kernel=kernel)
+        pairs = [
+            jax.jit(lambda q, pl, c=c: pair_forces(params, c, q, pl, 1e-9))(state.particles, pl)
+            for pl in state.pair_lists
+        ]
+        walls_out = jax.jit(lambda q, wl, c=c: wall_forces(params, c, q, walls, wl, 1e-9))(
+            state.particles, state.wall_lists
+        )
+        outs[kernel, chunk] = jax.tree_util.tree_leaves((pairs, walls_out))
+    assert max(pl.capacity for pl in state.pair_lists) > 64
+    for a, b, c in zip(outs["native", 16], outs["native", 10**9], outs["xla", 16]):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        if np.issubdtype(np.asarray(c).dtype, np.floating) and float(jnp.max(jnp.abs(c))) > 0:
+            assert relative_error(c, a) < 1e-13
+
+
 def test_native_and_jax_laws_give_one_trajectory_with_a_wall():
     """300 Verlet steps of the agglomerate falling onto a cohesive wall at 0.5 m/s."""
     p = carrier_with_api(n_api=80, spread=0.05e-6)
@@ -150,6 +272,31 @@ def test_native_kernel_derivatives_and_batches_are_the_jax_laws():
     batch = jnp.log(jnp.array([3e-20, 1e-19, 3e-19]))
     v_native = jax.vmap(lambda a: observable(a, cfg_n))(batch)
     v_xla = jnp.stack([observable(a, cfg_x) for a in batch])
+    assert relative_error(v_xla, v_native) < 1e-12
+
+
+def test_native_wall_kernel_derivatives_and_batches_are_the_jax_laws():
+    p = particles_near_walls(seed=3, n=40)
+    walls = (PlaneWall([0, 0, 0.8e-3], [0, 0, -1], cohesive=True),)
+    params = DEMParams.create(hamaker=1e-19, gravity=(0, 0, 0))
+    cfg_n = DEMConfig(skin=1e-6, pair_kernel="native")
+    cfg_x = dataclasses.replace(cfg_n, pair_kernel="xla")
+    sim = Simulation(p, params, walls=walls, config=cfg_x, dt=1e-9, overlap_tolerance=1e9)
+    state = sim.init_state()
+
+    def observable(shift, cfg):  # the plane moved by ``shift`` (m), and A_wall scaled
+        q = eqx.tree_at(lambda r: r.hamaker_wall, params, params.hamaker_wall * (1 + 1e5 * shift))
+        moved = (eqx.tree_at(lambda w: w.point, walls[0], walls[0].point.at[2].add(shift)),)
+        force, torque, _ = wall_forces(q, cfg, state.particles, moved, state.wall_lists, 1e-9)
+        return jnp.sum(force[:, 2] * state.particles.weight) + 1e6 * jnp.sum(torque**2)
+
+    g_native = jax.grad(observable)(0.0, cfg_n)
+    g_xla = jax.grad(observable)(0.0, cfg_x)
+    assert float(g_xla) != 0.0
+    assert abs(float(g_native - g_xla)) <= 1e-12 * abs(float(g_xla))
+    shifts = jnp.array([-1e-8, 0.0, 2e-8])
+    v_native = jax.vmap(lambda a: observable(a, cfg_n))(shifts)
+    v_xla = jnp.stack([observable(a, cfg_x) for a in shifts])
     assert relative_error(v_xla, v_native) < 1e-12
 
 

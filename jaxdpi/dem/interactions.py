@@ -125,6 +125,10 @@ def _pair_forces_xla(config: DEMConfig, params: DEMParams, p: Particles, pl: Pai
 
 
 _ROLLING_CODES = {"cdt": 0, "epsd2": 1, "none": 2}
+# Slots per chunk when a native kernel shares a list's law evaluations over XLA's CPU
+# thread pool (lists of fewer than two chunks stay on one thread: a 131-particle impact
+# has ~450 slots, a packed batch of 50 of them ~23 000). Same results for any value.
+NATIVE_CHUNK_SLOTS = 2048
 _CAP_CODES = {"liggghts": 0, "total": 1}
 
 
@@ -171,6 +175,7 @@ def _pair_forces_native(config: DEMConfig, params: DEMParams, p: Particles, pl: 
         tangential_cap=np.int64(_CAP_CODES[config.tangential_cap]),
         cohesion=np.int64(bool(config.cohesion)),
         scale_rolling=np.int64(bool(config.scale_rolling)),
+        chunk_slots=np.int64(NATIVE_CHUNK_SLOTS),
     )  # fmt: skip
 
 
@@ -224,9 +229,10 @@ def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, geometry, wa
 
     Each wall only supplies distances and normals for its own listed particles; the
     contact law then runs once over the concatenation of all wall lists (one kernel
-    instead of one per wall: per-kernel overhead dominates small lists on CPU).
+    instead of one per wall: per-kernel overhead dominates small lists on CPU), as the
+    JAX law or the fused native kernel (``config.pair_kernel`` decides for pairs and
+    walls alike; same results to round-off, ``tests/test_native_pair_kernel.py``).
     """
-    n = p.x.shape[0]
     idx = jnp.concatenate([wl.idx for wl in wall_lists])
     d_parts, n_parts, coh_parts = [], [], []
     for wall, wl in zip(geometry, wall_lists):
@@ -241,15 +247,46 @@ def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, geometry, wa
     )
     xi_in = jnp.concatenate([wl.xi for wl in wall_lists])
     roll_in = jnp.concatenate([wl.roll for wl in wall_lists])
+    law = _wall_law_native if _use_native(config) else _wall_law_xla
+    any_cohesive = any(w.cohesive for w in geometry)
+    force, torque, xi, roll = law(
+        config, any_cohesive, params, p, idx, d, nrm, cohesive, xi_in, roll_in, dt
+    )
+    new_lists, start = [], 0
+    for wl in wall_lists:
+        stop = start + wl.capacity
+        new_lists.append(
+            eqx.tree_at(lambda q: (q.xi, q.roll), wl, (xi[start:stop], roll[start:stop]))
+        )
+        start = stop
+    return force, torque, tuple(new_lists)
+
+
+def _wall_star(params: DEMParams):
+    """(S,) Y* and G* of each species against the wall (Pa)."""
+    y, nu = params.young, params.poisson
+    y_star = mat.effective_young(y, nu, params.young_wall, params.poisson_wall)
+    g_star = mat.effective_shear(y, nu, params.young_wall, params.poisson_wall)
+    return y_star, g_star
+
+
+def _wall_law_xla(config, any_cohesive, params, p: Particles, idx, d, nrm, cohesive, xi, roll, dt):
+    """The wall contact law over the concatenated wall slots, pure JAX.
+
+    Args: idx (P,) particle of each slot (N: empty); d (P,) centre-to-wall distance (m)
+    and nrm (P,3) the wall's unit normal towards the particle, from the walls' geometry;
+    cohesive (P,) bool, the slot's wall attracts; xi, roll (P,3) histories.
+    Returns (force (N,3), torque (N,3), xi (P,3), roll (P,3)).
+    """
+    n = p.x.shape[0]
     reachable = (idx < n) & jnp.isfinite(d)
     d = jnp.where(reachable, d, 1.0)  # finite stand-in; masked below
     r = p.radius[idx]
     gap = d - r
     delta = jnp.where(reachable, -gap, -1.0)
+    y_tab, g_tab = _wall_star(params)
     species = p.species[idx]
-    y_i, nu_i = params.young[species], params.poisson[species]
-    y_star = mat.effective_young(y_i, nu_i, params.young_wall, params.poisson_wall)
-    g_star = mat.effective_shear(y_i, nu_i, params.young_wall, params.poisson_wall)
+    y_star, g_star = y_tab[species], g_tab[species]
     theta = params.soft_theta
     omega = p.omega[idx]
     contact = hertz_mindlin_contact(
@@ -267,14 +304,14 @@ def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, geometry, wa
         beta=mat.damping_beta(params.restitution_wall),
         mu_s=params.mu_s_wall / theta,
         mu_r=params.mu_r_wall / theta,
-        xi=xi_in,
-        roll=roll_in,
+        xi=xi,
+        roll=roll,
         dt=dt,
         rolling_model=config.rolling_model,
         tangential_cap=config.tangential_cap,
     )
     force_i = contact.force_i
-    if any(w.cohesive for w in geometry):
+    if any_cohesive:
         vdw = cohesion_magnitude(
             lambda a, s: hamaker_sphere_wall(a, s, r),
             params.hamaker_wall,
@@ -292,16 +329,59 @@ def wall_forces(params: DEMParams, config: DEMConfig, p: Particles, geometry, wa
     t = w[:, None] * contact.torque_i + w_roll[:, None] * contact.rolling_torque_i
     force = _segment_sum(f, idx, n, False)
     torque = _segment_sum(t, idx, n, False)
-    new_lists, start = [], 0
-    for wl in wall_lists:
-        stop = start + wl.capacity
-        new_lists.append(
-            eqx.tree_at(
-                lambda q: (q.xi, q.roll), wl, (contact.xi[start:stop], contact.roll[start:stop])
+    return force, torque, contact.xi, contact.roll
+
+
+@partial(jax.custom_jvp, nondiff_argnums=(0, 1))
+def _wall_law_native(
+    config, any_cohesive, params, p: Particles, idx, d, nrm, cohesive, xi, roll, dt
+):
+    """What :func:`_wall_law_xla` returns, from the fused C++ kernel (CPU); derivatives
+    are those of the JAX law (the custom JVP below)."""
+    from jaxdpi.native import WALL_TARGET, ensure_registered
+
+    ensure_registered()
+    n, cap = p.x.shape[0], idx.shape[0]
+    f64 = jnp.float64
+    y_tab, g_tab = _wall_star(params)
+    theta = params.soft_theta
+    scalars = jnp.stack(
+        [
+            jnp.asarray(v, f64)
+            for v in (
+                mat.damping_beta(params.restitution_wall),
+                params.mu_s_wall / theta,
+                params.mu_r_wall / theta,
+                params.hamaker_wall,
+                params.s_min,
+                config.cohesion_range,
+                theta,
+                params.soft_shift,
+                params.soft_gap,
+                dt,
+                SQRT_FIVE_SIXTHS,
             )
-        )
-        start = stop
-    return force, torque, tuple(new_lists)
+        ]
+    )
+    star = jnp.concatenate([jnp.asarray(y_tab, f64), jnp.asarray(g_tab, f64)])
+    vec_n, vec_p = jax.ShapeDtypeStruct((n, 3), f64), jax.ShapeDtypeStruct((cap, 3), f64)
+    call = jax.ffi.ffi_call(WALL_TARGET, (vec_n, vec_n, vec_p, vec_p), vmap_method="sequential")
+    i32 = jnp.int32
+    return call(
+        p.v, p.omega, p.radius, p.mass, p.weight, p.species.astype(i32),
+        idx.astype(i32), d, nrm, cohesive.astype(i32), xi, roll, star, scalars,
+        rolling_model=np.int64(_ROLLING_CODES[config.rolling_model]),
+        tangential_cap=np.int64(_CAP_CODES[config.tangential_cap]),
+        cohesion=np.int64(bool(any_cohesive)),
+        scale_rolling=np.int64(bool(config.scale_rolling)),
+        chunk_slots=np.int64(NATIVE_CHUNK_SLOTS),
+    )  # fmt: skip
+
+
+@_wall_law_native.defjvp
+def _wall_law_native_jvp(config, any_cohesive, primals, tangents):
+    _, tangent_out = jax.jvp(partial(_wall_law_xla, config, any_cohesive), primals, tangents)
+    return _wall_law_native(config, any_cohesive, *primals), tangent_out
 
 
 def total_forces(params, config, geometry, p: Particles, pair_lists, wall_lists, dt):

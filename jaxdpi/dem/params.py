@@ -187,14 +187,15 @@ class DEMConfig:
             damped Hertz force; the dashpot is added on top while sticking. 'total': the
             whole spring + dashpot force is capped at mu_s max(F_n, 0), so |F_t| never
             exceeds mu_s times the repulsive normal force (rigid-body Coulomb friction).
-        pair_kernel: how particle-pair forces are evaluated. 'auto' (default): the
-            environment variable ``JAXDPI_PAIR_KERNEL`` ('xla' or 'native') if set, else
-            'native' when the default backend is the CPU and the kernel builds, else 'xla'. 'xla':
-            the JAX pair law of :mod:`jaxdpi.dem.interactions`. 'native': the same law in
-            one fused, vectorised C++ pass (:mod:`jaxdpi.native`, built on first use with
-            the machine's C++ compiler; CPU only; an error when it cannot be built). Both
-            agree to round-off (``tests/test_native_pair_kernel.py``); derivatives always
-            come from the JAX law.
+        pair_kernel: how particle-pair and particle-wall contact forces are evaluated.
+            'auto' (default): the environment variable ``JAXDPI_PAIR_KERNEL`` ('xla' or
+            'native') if set, else 'native' when the default backend is the CPU and the
+            kernels build, else 'xla'. 'xla': the JAX laws of
+            :mod:`jaxdpi.dem.interactions`. 'native': the same laws in fused, vectorised
+            C++ passes (:mod:`jaxdpi.native`, built on first use with the machine's C++
+            compiler; CPU only; an error when they cannot be built). Both agree to
+            round-off (``tests/test_native_pair_kernel.py``); derivatives always come from
+            the JAX laws.
     """
 
     rolling_model: str = "cdt"

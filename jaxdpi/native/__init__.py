@@ -1,10 +1,12 @@
 """Native (C++) CPU kernels, built on first use and registered as XLA FFI targets.
 
-Only one kernel lives here: the fused pair law (``pair_kernel.cc``), an exact
-re-statement of :func:`jaxdpi.dem.interactions._pair_terms` plus its segment sums in one
-pass. XLA's CPU backend re-evaluates the pair law once per output array (it makes no
-multi-output fusions, ``benchmarks/PROFILE_NOTES.md``); the native kernel evaluates it
-once per pair.
+Two kernels live here (``pair_kernel.cc``), both fused contact laws with their segment
+sums in one pass: the pair law, an exact re-statement of
+:func:`jaxdpi.dem.interactions._pair_terms`, and the wall law of
+:func:`jaxdpi.dem.interactions._wall_law_xla` (the walls' distances and normals stay in
+JAX). XLA's CPU backend re-evaluates a contact law once per output array (it makes no
+multi-output fusions, ``benchmarks/PROFILE_NOTES.md``); the native kernels evaluate it
+once per slot.
 
 Building needs a C++17 compiler (``$CXX``, else ``c++``/``g++``) and the XLA FFI headers
 that ship with jaxlib (``jax.ffi.include_dir()``). The shared library is cached under
@@ -29,6 +31,7 @@ import jax
 
 _SOURCE = Path(__file__).with_name("pair_kernel.cc")
 PAIR_TARGET = "jaxdpi_pair_forces"
+WALL_TARGET = "jaxdpi_wall_forces"
 # -ffp-contract=off: no FMAs, so the arithmetic rounds as XLA's does, operation by
 # operation; -O3 without -ffast-math keeps IEEE semantics (vector sqrt and division are
 # correctly rounded too). -march=native: the pair loop vectorises (gathers, AVX2/AVX-512)
@@ -116,9 +119,11 @@ def ensure_registered() -> None:
             raise _state["error"]
         try:
             library = ctypes.cdll.LoadLibrary(str(build()))
-            jax.ffi.register_ffi_target(
-                PAIR_TARGET, jax.ffi.pycapsule(library.JaxdpiPairForces), platform="cpu"
-            )
+            for target, symbol in (
+                (PAIR_TARGET, library.JaxdpiPairForces),
+                (WALL_TARGET, library.JaxdpiWallForces),
+            ):
+                jax.ffi.register_ffi_target(target, jax.ffi.pycapsule(symbol), platform="cpu")
         except (NativeBuildError, OSError) as err:
             _state["error"] = (
                 err if isinstance(err, NativeBuildError) else NativeBuildError(str(err))
