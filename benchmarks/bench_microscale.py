@@ -6,7 +6,10 @@ Usage: ``python benchmarks/bench_microscale.py [--steps 4000] [--seeds 10] [--sp
    1 m/s, real stiffness, dt = 2 ns) run to jaxdpi's stopping rule: wall time (compile
    excluded: the layout is compiled by a first, discarded run) and steps/s.
 2. ``seeds x speeds`` impacts for ``--steps`` steps (approach + contact): one batched
-   call against the same runs one by one (``Simulation.run``), compile excluded.
+   call against the same runs one by one (``Simulation.run``), compile excluded. The
+   batch runs in each of ``--batch-layouts`` (``packed``: the members as one system,
+   the default for members sharing their parameters; ``vmap``: vmap over members), in
+   the order given; ``batch_speedup`` is the first layout's.
 3. The authors' protocol (1 ms formation + 200 us approach + 300 us after contact =
    7.5e5 steps per impact) for a 50-run panel, *derived* from the measured batched
    throughput (labelled as such), next to the LIGGGHTS anchor (4-5 min on 2 cores).
@@ -43,6 +46,13 @@ def main(argv=None):
     ap.add_argument(
         "--chunk", type=int, default=ImpactSpec().chunk_steps, help="steps per compiled call"
     )
+    ap.add_argument(
+        "--batch-layouts",
+        nargs="+",
+        default=["packed", "vmap"],
+        choices=["packed", "vmap"],
+        help="batch layouts to time (the first gives batch_speedup)",
+    )
     args = ap.parse_args(argv)
     print(
         f"device: {jax.devices()[0].platform} ({platform.processor() or platform.machine()}, {os.cpu_count()} cores)"
@@ -77,10 +87,14 @@ def main(argv=None):
     sim = impact_simulation(spec, imp)  # wall, the microscale default settings
     pb = broadcast_params(params, b)
     states = _batch.init_batch(sim, members, pb)
-    jax.block_until_ready(sim.run_batch(states, 200, pb).particles.x)  # compile
-    t0 = time.perf_counter()
-    jax.block_until_ready(sim.run_batch(states, args.steps, pb, chunk_steps=args.chunk).particles.x)
-    batched_s = time.perf_counter() - t0
+    batched_s = {}
+    for layout in args.batch_layouts:
+        sim.batch_layout = layout
+        jax.block_until_ready(sim.run_batch(states, 200, pb).particles.x)  # compile
+        t0 = time.perf_counter()
+        out = sim.run_batch(states, args.steps, pb, chunk_steps=args.chunk)
+        jax.block_until_ready(out.particles.x)
+        batched_s[layout] = time.perf_counter() - t0
     single = [_batch.unstack(states, k) for k in range(b)]
     jax.block_until_ready(sim.run(single[0], 200, params).particles.x)  # compile
     t0 = time.perf_counter()
@@ -88,12 +102,15 @@ def main(argv=None):
         jax.block_until_ready(sim.run(st, args.steps, params, chunk_steps=args.chunk).particles.x)
     serial_s = time.perf_counter() - t0
     n = members[0].x.shape[0]
-    batched_rate = b * args.steps / batched_s
     serial_rate = b * args.steps / serial_s
-    print(
-        f"{b} impacts x {args.steps} steps: batched {batched_s:.2f} s ({batched_rate:.0f} member-steps/s), "
-        f"one by one {serial_s:.2f} s ({serial_rate:.0f} steps/s); speed-up {serial_s / batched_s:.2f}x"
-    )
+    for layout, secs in batched_s.items():
+        print(
+            f"{b} impacts x {args.steps} steps, batched ({layout}): {secs:.2f} s "
+            f"({b * args.steps / secs:.0f} member-steps/s); speed-up {serial_s / secs:.2f}x "
+            f"over one by one ({serial_s:.2f} s, {serial_rate:.0f} steps/s)"
+        )
+    first = args.batch_layouts[0]
+    batched_rate = b * args.steps / batched_s[first]
     literal_steps = 750_000
     derived = 50 * literal_steps / batched_rate
     print(
@@ -104,9 +121,11 @@ def main(argv=None):
     print(f"RESULT impact_steps={steps}")
     print(f"RESULT impact_steps_per_s={steps / one_s:.1f}")
     print(f"RESULT impact_particle_steps_per_s={n * steps / one_s:.4g}")
+    for layout, secs in batched_s.items():
+        print(f"RESULT batch_{layout}_member_steps_per_s={b * args.steps / secs:.1f}")
     print(f"RESULT batch_member_steps_per_s={batched_rate:.1f}")
     print(f"RESULT serial_steps_per_s={serial_rate:.1f}")
-    print(f"RESULT batch_speedup={serial_s / batched_s:.3f}")
+    print(f"RESULT batch_speedup={serial_s / batched_s[first]:.3f}")
     print(f"RESULT derived_literal_panel_min={derived / 60:.2f}")
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import dataclasses
 import glob
 import json
 import re
@@ -35,65 +34,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxdpi.dem import broadcast_params, integrate
+from jaxdpi.dem.packed import pack
 from jaxdpi.scenarios import _batch
 from jaxdpi.scenarios.agglomerate import AgglomerateSpec, form_agglomerates, formation_params
 from jaxdpi.scenarios.impact import ImpactSpec, impact_simulation, wall_impact_particles
-
-
-def pack(states, members: int, n: int):
-    """A stacked batch of DEMStates (leading axis ``members``) as one system.
-
-    Particle arrays are concatenated; pair and wall list indices get the member's
-    offset ``k n`` (empty slots the new sentinel ``members n``), so the packed lists
-    hold exactly the members' pairs.
-    """
-    offset = jnp.arange(members)[:, None] * n
-    sentinel = members * n
-
-    def flat(a):
-        return a.reshape((-1,) + a.shape[2:])
-
-    def shift(ix):
-        return jnp.where(ix < n, ix + offset, sentinel).reshape(-1)
-
-    pair_lists = tuple(
-        dataclasses.replace(
-            pl,
-            i=shift(pl.i),
-            j=shift(pl.j),
-            xi=flat(pl.xi),
-            roll=flat(pl.roll),
-            count=pl.count.sum(),
-            max_occupancy=pl.max_occupancy.max(),
-            query=shift(pl.query),
-            target=shift(pl.target),
-            capacity=pl.capacity * members,
-        )
-        for pl in states.pair_lists
-    )
-    wall_lists = tuple(
-        dataclasses.replace(
-            wl,
-            idx=shift(wl.idx),
-            xi=flat(wl.xi),
-            roll=flat(wl.roll),
-            count=wl.count.sum(),
-            capacity=wl.capacity * members,
-        )
-        for wl in states.wall_lists
-    )
-    return integrate.DEMState(
-        particles=jax.tree_util.tree_map(flat, states.particles),
-        force=flat(states.force),
-        torque=flat(states.torque),
-        pair_lists=pair_lists,
-        wall_lists=wall_lists,
-        x_build=flat(states.x_build),
-        external_force=flat(states.external_force),
-        step=states.step[0],
-        time=states.time[0],
-        overflow=states.overflow.any(),
-    )
 
 
 def _median_time(f, arg, repeats=3):
@@ -162,7 +106,7 @@ def main(argv=None):
     sim = impact_simulation(spec, imp)  # wall, the microscale default settings
     states = _batch.init_batch(sim, members, broadcast_params(params, args.members))
     n = members[0].x.shape[0]
-    packed = pack(states, args.members, n)
+    packed, _ = pack(states)  # the layout Simulation.run_batch uses for shared parameters
     single = _batch.unstack(states, 0)
     config, walls, dt, steps = sim.config, sim.walls, sim.dt, args.steps
 

@@ -63,9 +63,20 @@ def check_overlap(worst, where, tolerance: float, prefix: str = "") -> None:
         )
 
 
+@jax.jit
+def _all_finite(x, v, omega):
+    return jnp.all(jnp.isfinite(x)) & jnp.all(jnp.isfinite(v)) & jnp.all(jnp.isfinite(omega))
+
+
 def check_finite(state: DEMState) -> None:
-    """Raise NonFiniteStateError naming the step, batch member and particle."""
+    """Raise NonFiniteStateError naming the step, batch member and particle.
+
+    Called by the host after every compiled chunk, so the common case is one scalar
+    reduction on the device; the arrays come to the host only to name a culprit.
+    """
     p = state.particles
+    if bool(_all_finite(p.x, p.v, p.omega)):
+        return
     for name, arr in (("x", p.x), ("v", p.v), ("omega", p.omega)):
         a = np.asarray(arr)
         bad = ~np.all(np.isfinite(a), axis=-1)

@@ -9,10 +9,13 @@ is the ``advance_chunk`` of :meth:`jaxdpi.dem.simulation.Simulation.chunk_fn`.
 
 from __future__ import annotations
 
+import os
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from jaxdpi.dem import packed
 from jaxdpi.dem.integrate import DEMState
 from jaxdpi.dem.neighbors import (
     build_staged,
@@ -29,6 +32,7 @@ def chunk_loop(sim, params, chunk_steps: int, target: int, batched: bool):
     fewer at ``target``; see :meth:`~jaxdpi.dem.simulation.Simulation.chunk_fn`."""
     chunk_steps, target = int(chunk_steps), int(target)
     last_rebuild_step = [None]
+    layout = [None]  # the batch's layout, decided at the first call (needs the state)
 
     def advance_chunk(state):
         end = np.minimum(np.asarray(state.step) + chunk_steps, target)
@@ -38,9 +42,16 @@ def chunk_loop(sim, params, chunk_steps: int, target: int, batched: bool):
                 return state
             todo = int(np.max(remaining))
             if batched:
-                state, stopped = sim._advance_batch(
-                    params, sim.config, sim.walls, state, todo, sim.dt
-                )
+                if layout[0] is None:
+                    layout[0] = batch_layout(sim.batch_layout, params, state)
+                if isinstance(layout[0], str):  # "vmap"
+                    state, stopped = sim._advance_batch(
+                        params, sim.config, sim.walls, state, todo, sim.dt
+                    )
+                else:  # one parameter set for the whole packed system
+                    state, stopped = sim._advance_packed(
+                        layout[0], sim.config, sim.walls, state, todo, sim.dt
+                    )
             else:
                 state, stopped = sim._advance(params, sim.config, sim.walls, state, todo, sim.dt)
             sim.check_finite(state)
@@ -59,6 +70,33 @@ def chunk_loop(sim, params, chunk_steps: int, target: int, batched: bool):
                 last_rebuild_step[0] = np.asarray(state.step).copy()
 
     return advance_chunk
+
+
+def batch_layout(requested: str, params_batch, states: DEMState):
+    """``"vmap"``, or the shared (unbatched) parameters when the batch is to be packed
+    (:mod:`jaxdpi.dem.packed`): ``"packed"`` requires shared parameters, ``"auto"`` packs
+    when they are shared and the batch sits on one device (a sharded batch keeps vmap,
+    which needs no data moved between devices). ``$JAXDPI_BATCH_LAYOUT`` (``packed`` or
+    ``vmap``) overrides ``"auto"``, as ``$JAXDPI_PAIR_KERNEL`` does for the kernels."""
+    if requested == "auto":
+        requested = os.environ.get("JAXDPI_BATCH_LAYOUT", "auto") or "auto"
+        if requested not in ("auto", "packed", "vmap"):
+            raise ValueError(
+                f"$JAXDPI_BATCH_LAYOUT must be one of auto, packed, vmap, got {requested!r}"
+            )
+    if requested == "vmap":
+        return "vmap"
+    shared = packed.shared_params(params_batch)
+    if requested == "packed":
+        if shared is None:
+            raise ValueError(
+                "batch_layout='packed' needs one parameter set for every member; this "
+                "batch's members differ in their parameters (use 'auto' or 'vmap')"
+            )
+        return shared
+    sharding = getattr(states.particles.x, "sharding", None)
+    on_one_device = sharding is None or len(sharding.device_set) == 1
+    return shared if shared is not None and on_one_device else "vmap"
 
 
 def rebuild_host(walls, state: DEMState) -> DEMState:

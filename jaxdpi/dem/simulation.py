@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxdpi.dem import checks, chunks, integrate
+from jaxdpi.dem import checks, chunks, integrate, packed
 from jaxdpi.dem.checks import _OVERLAP, _OVERLAP_BATCH, NonFiniteStateError
 from jaxdpi.dem.integrate import DEMState
 from jaxdpi.dem.neighbors import allocate_pair_lists, allocate_wall_lists, build, resize_wall_list
@@ -28,6 +28,8 @@ __all__ = ["NonFiniteStateError", "Simulation", "broadcast_params"]
 
 _ADVANCE = jax.jit(integrate.advance, static_argnums=(1,))
 _ADVANCE_BATCH = jax.jit(integrate.advance_batch, static_argnums=(1,))
+_ADVANCE_PACKED = jax.jit(packed.advance_packed, static_argnums=(1,))
+BATCH_LAYOUTS = ("auto", "packed", "vmap")
 _REBUILD_BATCH = jax.jit(jax.vmap(integrate.rebuild_lists, in_axes=(None, 0)))
 _REFRESH = jax.jit(integrate.refresh_forces, static_argnums=(1,))
 _REFRESH_BATCH = jax.jit(
@@ -49,6 +51,11 @@ class Simulation:
         max_speed: largest impact speed expected (m/s), for the time-step check.
         overlap_tolerance: largest initial overlap allowed, as a fraction of the smaller
             radius of the pair (walls: of the particle radius).
+        batch_layout: how :meth:`run_batch` steps a batch. ``"packed"``: the members as
+            one system (:mod:`jaxdpi.dem.packed`; needs one parameter set for all
+            members). ``"vmap"``: ``vmap`` over the members. ``"auto"`` (default):
+            packed when the members share their parameters and the batch is on one
+            device, else vmap. Both give the same trajectories up to round-off.
 
     Raises:
         ValueError / UnsafeTimeStepError for bad input, naming the parameter.
@@ -63,7 +70,14 @@ class Simulation:
         dt=None,
         max_speed=1.0,
         overlap_tolerance=0.01,
+        batch_layout="auto",
     ):
+        if batch_layout not in BATCH_LAYOUTS:
+            raise ValueError(
+                f"batch_layout must be one of {', '.join(map(repr, BATCH_LAYOUTS))}, "
+                f"got {batch_layout!r}"
+            )
+        self.batch_layout = batch_layout
         self.params = DEMParams.create() if params is None else params
         validate_params(self.params)
         if dt is None:  # no step given: take the advisor's recommendation
@@ -82,6 +96,7 @@ class Simulation:
         # layout, config and walls reuses them instead of compiling again.
         self._advance = _ADVANCE
         self._advance_batch = _ADVANCE_BATCH
+        self._advance_packed = _ADVANCE_PACKED
         self._rebuild_batch = _REBUILD_BATCH
         self._refresh = _REFRESH
         self._refresh_batch = _REFRESH_BATCH
@@ -98,6 +113,12 @@ class Simulation:
         """Allocate lists, check initial overlaps and compute the initial forces."""
         p = self.particles if particles is None else particles
         params = self.params if params is None else params
+        state = self._allocated(p)
+        self._check_overlaps(state)
+        return self._refresh(params, self.config, self.walls, state, self.dt)
+
+    def _allocated(self, p: Particles) -> DEMState:
+        """A state at ``p`` with its lists allocated and built, forces not yet computed."""
         lists = allocate_pair_lists(
             p,
             interactions=self.config.interactions,
@@ -129,8 +150,7 @@ class Simulation:
             time=jnp.zeros(()),
             overflow=jnp.zeros((), bool),
         )
-        self._check_overlaps(state)
-        return self._refresh(params, self.config, self.walls, state, self.dt)
+        return state
 
     def init_batch(self, particles_list, params_batch=None, headroom=None) -> DEMState:
         """Stacked states for a batch: one Particles per member (same layout).
@@ -156,7 +176,9 @@ class Simulation:
                 raise ValueError(f"batch member {k} has a different particle layout from member 0")
         if headroom is not None and not headroom >= 1.0:
             raise ValueError(f"headroom must be >= 1 (or None), got {headroom!r}")
-        first = self.init_state(particles_list[0])
+        # Member 0's lists set the layout; overlaps and forces are checked and computed
+        # batched below, for every member at once (no single-member programs to compile).
+        first = self._allocated(particles_list[0])
         size = len(particles_list)
         stacked_p = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *particles_list)
         if headroom is not None:
@@ -174,11 +196,16 @@ class Simulation:
     @staticmethod
     def _presized(state: DEMState, stacked_particles, headroom: float) -> DEMState:
         """``state`` with pair lists sized ``headroom`` x the largest need over the
-        stacked members (+32, at most every pair) and wall lists for every particle."""
+        stacked members (+32, at most every pair) and wall lists for every particle.
+
+        The need counts at least one pair per two query particles: configurations of
+        one recipe (agglomerates of 130 API list 63-78 API-API pairs) then get one
+        list shape, and a run of one after another compiles its programs once."""
         n = state.particles.x.shape[0]
         lists = []
         for pl in state.pair_lists:
             need = int(np.max(np.asarray(_COUNT_BATCH(pl, stacked_particles).count)))
+            need = max(need, pl.query.shape[0] // 2)
             most = pl.query.shape[0] * pl.target.shape[0]
             # rounded: members of one recipe then share shapes (and compiled programs)
             cap = min(
