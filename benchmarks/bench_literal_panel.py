@@ -21,6 +21,9 @@ Wall times include compilation. Ends with ``RESULT name=value`` lines.
 Measured 2026-12-13 (shared 2-core x86_64 CPU, JAX 0.10.1 CPU, load average 2-4):
 formation 267.8 s (0.69 ms of landing), impacts 1049.9 s, panel 22.0 min
 (``RESULT literal_panel_min=21.96``) against the anchor's 4-5 min: not beaten.
+Measured 2026-12-22 (same VM, AMD EPYC, quiet; native pair and wall kernels, packed
+batches): formation 59.1 s, impacts 260.7 s, panel 5.3 min (``literal_panel_min=5.33``),
+7 % over the anchor's upper end; log ``benchmarks/results/bench_literal_panel_2026-12-22.log``.
 """
 
 from __future__ import annotations
