@@ -67,6 +67,27 @@ def with_random_histories(pl, rng):
     )
 
 
+def softened_params():
+    """Table 2 with softened cohesion (theta, shift, soft gap), so that both branches of
+    the van der Waals law are hit; no gravity."""
+    params = DEMParams.create(hamaker=1e-19, gravity=(0, 0, 0))
+    return eqx.tree_at(
+        lambda q: (q.soft_theta, q.soft_shift, q.soft_gap),
+        params,
+        (jnp.asarray(0.5), jnp.asarray(2e-10), jnp.asarray(1e-9)),
+    )
+
+
+def law_options(rolling, cap, cohesion, scale_rolling):
+    return DEMConfig(
+        skin=1e-6,
+        rolling_model=rolling,
+        tangential_cap=cap,
+        cohesion=cohesion,
+        scale_rolling=scale_rolling,
+    )
+
+
 def relative_error(a, b):
     a, b = np.asarray(a), np.asarray(b)
     return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(a))), 1e-300))
@@ -80,20 +101,8 @@ def relative_error(a, b):
 def test_native_pair_kernel_equals_the_jax_law_for_every_option(
     rolling, cap, cohesion, scale_rolling
 ):
-    cfg = DEMConfig(
-        skin=1e-6,
-        rolling_model=rolling,
-        tangential_cap=cap,
-        cohesion=cohesion,
-        scale_rolling=scale_rolling,
-    )
-    # Softened cohesion (theta, shift, soft gap) so that both branches of the law are hit.
-    params = DEMParams.create(hamaker=1e-19, gravity=(0, 0, 0))
-    params = eqx.tree_at(
-        lambda q: (q.soft_theta, q.soft_shift, q.soft_gap),
-        params,
-        (jnp.asarray(0.5), jnp.asarray(2e-10), jnp.asarray(1e-9)),
-    )
+    cfg = law_options(rolling, cap, cohesion, scale_rolling)
+    params = softened_params()
     p = carrier_with_api()
     sim = Simulation(p, params, config=cfg, dt=1e-9, overlap_tolerance=10.0)
     state = sim.init_state()
@@ -146,19 +155,8 @@ def particles_near_walls(seed=0, n=120):
 def test_native_wall_kernel_equals_the_jax_law_for_every_option(
     rolling, cap, cohesion, scale_rolling
 ):
-    cfg = DEMConfig(
-        skin=1e-6,
-        rolling_model=rolling,
-        tangential_cap=cap,
-        cohesion=cohesion,
-        scale_rolling=scale_rolling,
-    )
-    params = DEMParams.create(hamaker=1e-19, gravity=(0, 0, 0))
-    params = eqx.tree_at(
-        lambda q: (q.soft_theta, q.soft_shift, q.soft_gap),
-        params,
-        (jnp.asarray(0.5), jnp.asarray(2e-10), jnp.asarray(1e-9)),
-    )
+    cfg = law_options(rolling, cap, cohesion, scale_rolling)
+    params = softened_params()
     p = particles_near_walls()
     walls = (
         CylinderWall([0, 0, 0], [0, 0, 1], 0.2e-3, 1e-3, cohesive=cohesion),

@@ -80,9 +80,10 @@ def batch_layout(requested: str, params_batch, states: DEMState):
     ``vmap``) overrides ``"auto"``, as ``$JAXDPI_PAIR_KERNEL`` does for the kernels."""
     if requested == "auto":
         requested = os.environ.get("JAXDPI_BATCH_LAYOUT", "auto") or "auto"
-        if requested not in ("auto", "packed", "vmap"):
+        if requested not in packed.BATCH_LAYOUTS:
             raise ValueError(
-                f"$JAXDPI_BATCH_LAYOUT must be one of auto, packed, vmap, got {requested!r}"
+                f"$JAXDPI_BATCH_LAYOUT must be one of {', '.join(packed.BATCH_LAYOUTS)}, "
+                f"got {requested!r}"
             )
     if requested == "vmap":
         return "vmap"

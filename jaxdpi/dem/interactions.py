@@ -129,6 +129,29 @@ _ROLLING_CODES = {"cdt": 0, "epsd2": 1, "none": 2}
 # thread pool (lists of fewer than two chunks stay on one thread: a 131-particle impact
 # has ~450 slots, a packed batch of 50 of them ~23 000). Same results for any value.
 NATIVE_CHUNK_SLOTS = 2048
+
+
+def _f64_vector(*values):
+    """The kernels' scalar constants as one (k,) float64 array (in the kernel's order)."""
+    return jnp.stack([jnp.asarray(v, jnp.float64) for v in values])
+
+
+def _native_call(target, config: DEMConfig, cohesion: bool, n: int, cap: int, *args):
+    """Call a native contact kernel: outputs force, torque (N,3) and the new xi, roll
+    (P,3); attributes are the law's options and the threading chunk."""
+    f64 = jnp.float64
+    vec_n, vec_p = jax.ShapeDtypeStruct((n, 3), f64), jax.ShapeDtypeStruct((cap, 3), f64)
+    call = jax.ffi.ffi_call(target, (vec_n, vec_n, vec_p, vec_p), vmap_method="sequential")
+    return call(
+        *args,
+        rolling_model=np.int64(_ROLLING_CODES[config.rolling_model]),
+        tangential_cap=np.int64(_CAP_CODES[config.tangential_cap]),
+        cohesion=np.int64(cohesion),
+        scale_rolling=np.int64(bool(config.scale_rolling)),
+        chunk_slots=np.int64(NATIVE_CHUNK_SLOTS),
+    )
+
+
 _CAP_CODES = {"liggghts": 0, "total": 1}
 
 
@@ -145,37 +168,25 @@ def _pair_forces_native(config: DEMConfig, params: DEMParams, p: Particles, pl: 
     n, cap = p.x.shape[0], pl.i.shape[0]
     y_tab, g_tab = species_pair_table(params)
     theta = params.soft_theta
-    f64 = jnp.float64
-    scalars = jnp.stack(
-        [
-            jnp.asarray(v, f64)
-            for v in (
-                y_tab[pl.species_i, pl.species_j],
-                g_tab[pl.species_i, pl.species_j],
-                mat.damping_beta(params.restitution),
-                params.mu_s / theta,
-                params.mu_r / theta,
-                params.hamaker,
-                params.s_min,
-                config.cohesion_range,
-                theta,
-                params.soft_shift,
-                params.soft_gap,
-                dt,
-                SQRT_FIVE_SIXTHS,
-            )
-        ]
+    scalars = _f64_vector(
+        y_tab[pl.species_i, pl.species_j],
+        g_tab[pl.species_i, pl.species_j],
+        mat.damping_beta(params.restitution),
+        params.mu_s / theta,
+        params.mu_r / theta,
+        params.hamaker,
+        params.s_min,
+        config.cohesion_range,
+        theta,
+        params.soft_shift,
+        params.soft_gap,
+        dt,
+        SQRT_FIVE_SIXTHS,
     )
-    vec_n, vec_p = jax.ShapeDtypeStruct((n, 3), f64), jax.ShapeDtypeStruct((cap, 3), f64)
-    call = jax.ffi.ffi_call(PAIR_TARGET, (vec_n, vec_n, vec_p, vec_p), vmap_method="sequential")
-    return call(
+    return _native_call(
+        PAIR_TARGET, config, bool(config.cohesion), n, cap,
         p.x, p.v, p.omega, p.radius, p.mass, p.weight,
         pl.i.astype(jnp.int32), pl.j.astype(jnp.int32), pl.xi, pl.roll, scalars,
-        rolling_model=np.int64(_ROLLING_CODES[config.rolling_model]),
-        tangential_cap=np.int64(_CAP_CODES[config.tangential_cap]),
-        cohesion=np.int64(bool(config.cohesion)),
-        scale_rolling=np.int64(bool(config.scale_rolling)),
-        chunk_slots=np.int64(NATIVE_CHUNK_SLOTS),
     )  # fmt: skip
 
 
@@ -342,39 +353,27 @@ def _wall_law_native(
 
     ensure_registered()
     n, cap = p.x.shape[0], idx.shape[0]
-    f64 = jnp.float64
     y_tab, g_tab = _wall_star(params)
     theta = params.soft_theta
-    scalars = jnp.stack(
-        [
-            jnp.asarray(v, f64)
-            for v in (
-                mat.damping_beta(params.restitution_wall),
-                params.mu_s_wall / theta,
-                params.mu_r_wall / theta,
-                params.hamaker_wall,
-                params.s_min,
-                config.cohesion_range,
-                theta,
-                params.soft_shift,
-                params.soft_gap,
-                dt,
-                SQRT_FIVE_SIXTHS,
-            )
-        ]
+    scalars = _f64_vector(
+        mat.damping_beta(params.restitution_wall),
+        params.mu_s_wall / theta,
+        params.mu_r_wall / theta,
+        params.hamaker_wall,
+        params.s_min,
+        config.cohesion_range,
+        theta,
+        params.soft_shift,
+        params.soft_gap,
+        dt,
+        SQRT_FIVE_SIXTHS,
     )
-    star = jnp.concatenate([jnp.asarray(y_tab, f64), jnp.asarray(g_tab, f64)])
-    vec_n, vec_p = jax.ShapeDtypeStruct((n, 3), f64), jax.ShapeDtypeStruct((cap, 3), f64)
-    call = jax.ffi.ffi_call(WALL_TARGET, (vec_n, vec_n, vec_p, vec_p), vmap_method="sequential")
+    star = jnp.concatenate([jnp.asarray(y_tab, jnp.float64), jnp.asarray(g_tab, jnp.float64)])
     i32 = jnp.int32
-    return call(
+    return _native_call(
+        WALL_TARGET, config, bool(any_cohesive), n, cap,
         p.v, p.omega, p.radius, p.mass, p.weight, p.species.astype(i32),
         idx.astype(i32), d, nrm, cohesive.astype(i32), xi, roll, star, scalars,
-        rolling_model=np.int64(_ROLLING_CODES[config.rolling_model]),
-        tangential_cap=np.int64(_CAP_CODES[config.tangential_cap]),
-        cohesion=np.int64(bool(any_cohesive)),
-        scale_rolling=np.int64(bool(config.scale_rolling)),
-        chunk_slots=np.int64(NATIVE_CHUNK_SLOTS),
     )  # fmt: skip
 
 

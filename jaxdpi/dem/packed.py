@@ -26,6 +26,8 @@ import numpy as np
 from jaxdpi.dem import integrate
 from jaxdpi.dem.integrate import DEMState
 
+BATCH_LAYOUTS = ("auto", "packed", "vmap")  # Simulation.batch_layout, $JAXDPI_BATCH_LAYOUT
+
 
 def shared_params(params_batch):
     """Member 0's parameters if every member of ``params_batch`` (leading axis B) has

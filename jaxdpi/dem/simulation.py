@@ -29,7 +29,7 @@ __all__ = ["NonFiniteStateError", "Simulation", "broadcast_params"]
 _ADVANCE = jax.jit(integrate.advance, static_argnums=(1,))
 _ADVANCE_BATCH = jax.jit(integrate.advance_batch, static_argnums=(1,))
 _ADVANCE_PACKED = jax.jit(packed.advance_packed, static_argnums=(1,))
-BATCH_LAYOUTS = ("auto", "packed", "vmap")
+BATCH_LAYOUTS = packed.BATCH_LAYOUTS
 _REBUILD_BATCH = jax.jit(jax.vmap(integrate.rebuild_lists, in_axes=(None, 0)))
 _REFRESH = jax.jit(integrate.refresh_forces, static_argnums=(1,))
 _REFRESH_BATCH = jax.jit(

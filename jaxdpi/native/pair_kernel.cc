@@ -235,27 +235,36 @@ void pair_law(int64_t n, int64_t npairs, const double* __restrict x,
   }
 }
 
-using PairLawFn = decltype(&pair_law<0, 0, true, true>);
-
-template <int kRolling, int kCap>
-PairLawFn pick(bool cohesion, bool scale_rolling) {
+// The law's options are template parameters; these pick the instance for run-time
+// options (Law::fn<rolling, cap, cohesion, scale_rolling> is a pointer to it).
+template <class Law, int kRolling, int kCap>
+auto pick_flags(bool cohesion, bool scale_rolling) {
   if (cohesion) {
-    return scale_rolling ? pair_law<kRolling, kCap, true, true>
-                         : pair_law<kRolling, kCap, true, false>;
+    return scale_rolling ? Law::template fn<kRolling, kCap, true, true>
+                         : Law::template fn<kRolling, kCap, true, false>;
   }
-  return scale_rolling ? pair_law<kRolling, kCap, false, true>
-                       : pair_law<kRolling, kCap, false, false>;
+  return scale_rolling ? Law::template fn<kRolling, kCap, false, true>
+                       : Law::template fn<kRolling, kCap, false, false>;
 }
 
-PairLawFn pick(int64_t rolling, int64_t cap, bool cohesion, bool scale_rolling) {
+template <class Law>
+auto pick_law(int64_t rolling, int64_t cap, bool cohesion, bool scale_rolling) {
   if (rolling == 0) {
-    return cap == 0 ? pick<0, 0>(cohesion, scale_rolling) : pick<0, 1>(cohesion, scale_rolling);
+    return cap == 0 ? pick_flags<Law, 0, 0>(cohesion, scale_rolling)
+                    : pick_flags<Law, 0, 1>(cohesion, scale_rolling);
   }
   if (rolling == 1) {
-    return cap == 0 ? pick<1, 0>(cohesion, scale_rolling) : pick<1, 1>(cohesion, scale_rolling);
+    return cap == 0 ? pick_flags<Law, 1, 0>(cohesion, scale_rolling)
+                    : pick_flags<Law, 1, 1>(cohesion, scale_rolling);
   }
-  return cap == 0 ? pick<2, 0>(cohesion, scale_rolling) : pick<2, 1>(cohesion, scale_rolling);
+  return cap == 0 ? pick_flags<Law, 2, 0>(cohesion, scale_rolling)
+                  : pick_flags<Law, 2, 1>(cohesion, scale_rolling);
 }
+
+struct PairLaw {
+  template <int kRolling, int kCap, bool kCohesion, bool kScaleRolling>
+  static constexpr auto fn = &pair_law<kRolling, kCap, kCohesion, kScaleRolling>;
+};
 
 // Pass 1 of a large list spread over XLA's intra-op thread pool: ``body(k0, k1)``
 // evaluates slots [k0, k1), each slot on its own, so the result does not depend on how
@@ -316,7 +325,8 @@ ffi::Error PairForcesImpl(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> x_buf, ffi
   f.resize(3 * npairs);
   t_i.resize(3 * npairs);
   t_j.resize(3 * npairs);
-  const PairLawFn law = pick(rolling_model, tangential_cap, cohesion != 0, scale_rolling != 0);
+  const auto law =
+      pick_law<PairLaw>(rolling_model, tangential_cap, cohesion != 0, scale_rolling != 0);
   // Plain pointers: inside the lambda the name of a thread_local would mean the running
   // thread's own (empty) scratch, not this call's.
   double* const f_p = f.data();
@@ -447,30 +457,10 @@ void wall_law(int64_t n, int64_t nslots, int64_t nspecies, const double* __restr
   }
 }
 
-using WallLawFn = decltype(&wall_law<0, 0, true, true>);
-
-template <int kRolling, int kCap>
-WallLawFn pick_wall(bool cohesion, bool scale_rolling) {
-  if (cohesion) {
-    return scale_rolling ? wall_law<kRolling, kCap, true, true>
-                         : wall_law<kRolling, kCap, true, false>;
-  }
-  return scale_rolling ? wall_law<kRolling, kCap, false, true>
-                       : wall_law<kRolling, kCap, false, false>;
-}
-
-WallLawFn pick_wall(int64_t rolling, int64_t cap, bool cohesion, bool scale_rolling) {
-  if (rolling == 0) {
-    return cap == 0 ? pick_wall<0, 0>(cohesion, scale_rolling)
-                    : pick_wall<0, 1>(cohesion, scale_rolling);
-  }
-  if (rolling == 1) {
-    return cap == 0 ? pick_wall<1, 0>(cohesion, scale_rolling)
-                    : pick_wall<1, 1>(cohesion, scale_rolling);
-  }
-  return cap == 0 ? pick_wall<2, 0>(cohesion, scale_rolling)
-                  : pick_wall<2, 1>(cohesion, scale_rolling);
-}
+struct WallLaw {
+  template <int kRolling, int kCap, bool kCohesion, bool kScaleRolling>
+  static constexpr auto fn = &wall_law<kRolling, kCap, kCohesion, kScaleRolling>;
+};
 
 ffi::Error WallForcesImpl(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> v_buf, ffi::Buffer<ffi::F64> omega_buf,
                           ffi::Buffer<ffi::F64> radius_buf, ffi::Buffer<ffi::F64> mass_buf,
@@ -500,8 +490,8 @@ ffi::Error WallForcesImpl(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> v_buf, ffi
   thread_local std::vector<double> f, t;
   f.resize(3 * nslots);
   t.resize(3 * nslots);
-  const WallLawFn law =
-      pick_wall(rolling_model, tangential_cap, cohesion != 0, scale_rolling != 0);
+  const auto law =
+      pick_law<WallLaw>(rolling_model, tangential_cap, cohesion != 0, scale_rolling != 0);
   double* const f_p = f.data();  // plain pointers, as in the pair kernel
   double* const t_p = t.data();
   for_slot_ranges(pool, nslots, chunk_slots, [&](int64_t k0, int64_t k1) {
