@@ -53,6 +53,15 @@ def main(argv=None) -> int:
         action="store_true",
         help="run nothing: the table and figure of the points OUT/sweep.h5 holds",
     )
+    ap.add_argument(
+        "--jobs", type=int, default=1, help="inhaler points run at once (separate processes)"
+    )
+    ap.add_argument(
+        "--accept-added-keys",
+        action="store_true",
+        help="resume an OUT/sweep.h5 whose configuration lacks only options added since "
+        "(at their defaults; recorded in the file)",
+    )
     args = ap.parse_args(argv)
 
     from jaxdpi import sweep
@@ -68,12 +77,20 @@ def main(argv=None) -> int:
     problem = cfg["sweep"]["problem"]
     # every point is checked before anything is written; inhaler points run in OUT/points/
     plan = sweep.plan(cfg, workdir=Path(args.out))
+    sweep.check_jobs(plan.problem, args.jobs)
     if args.report_only and not (Path(args.out) / "sweep.h5").exists():
         print(f"fig14_collapse: {args.out}/sweep.h5 does not exist: nothing to report")
         return 1
     out = check_writable(args.out)
     text = config.to_toml(cfg, schema(problem), comments=False)
-    store = SweepFile(out / "sweep.h5", text, problem, plan.points, plan.swept)
+    store = SweepFile(
+        out / "sweep.h5",
+        text,
+        problem,
+        plan.points,
+        plan.swept,
+        accept_added_keys=args.accept_added_keys,
+    )
     code, finished_before = 0, len(store.finished())
     if not args.report_only:
         try:
@@ -84,6 +101,7 @@ def main(argv=None) -> int:
                 progress=not args.no_progress,
                 log=lambda m: print(m, file=sys.stderr, flush=True),
                 workdir=out,
+                jobs=args.jobs,
             )
         except KeyboardInterrupt as exc:  # Ctrl-C: report what is finished, then stop
             detail = getattr(exc, "detail", "interrupted")

@@ -686,25 +686,13 @@ class InhalerProblem:
         sweep's, so a checkpoint of a changed configuration is refused by the inhaler's
         header check ("settings differ from the run in ...") instead of being resumed."""
         import argparse
-        import json
-        import os
-        from pathlib import Path
 
-        from jaxdpi.cli import config as cli_config
         from jaxdpi.cli import inhaler as cli_inhaler
-        from jaxdpi.io.atomic import atomic_write_text
 
         out = []
         for k, p in enumerate(points):
             name = names[k] if names else f"point_{k}"
-            folder = self._folder(name)
-            root = os.path.dirname(folder)
-            os.makedirs(root, exist_ok=True)
-            cfg_path = os.path.join(root, f"{name}.toml")
-            text = cli_config.to_toml(self.config(p), cli_inhaler.schema(), comments=False)
-            if not os.path.exists(cfg_path) or Path(cfg_path).read_text() != text:
-                atomic_write_text(cfg_path, text)
-            resume = os.path.exists(os.path.join(folder, cli_inhaler.CHECKPOINT))
+            cfg_path, folder, resume = self._prepare(p, name)
             t0 = time.perf_counter()
             args = argparse.Namespace(
                 config=cfg_path,
@@ -716,27 +704,134 @@ class InhalerProblem:
             )
             if cli_inhaler.main(args) != 0:
                 raise RuntimeError(f"inhaler run of sweep point {name} failed")
-            with open(os.path.join(folder, "summary.json")) as fh:
-                summ = json.load(fh)
-
-            def num(key, summ=summ):
-                v = summ.get(key)  # null in summary.json: nothing to measure (e.g. none left)
-                return float("nan") if v is None else float(v)
-
-            out.append(
-                {
-                    "df": num("df_exit"),
-                    "fpf": num("fpf_exit"),
-                    "df_dose": num("df_dose"),
-                    "fpf_dose": num("fpf_dose"),
-                    "carrier_exited_fraction": num("carrier_exited_fraction"),
-                    "api_exited_fraction": num("api_exited_fraction"),
-                    "t_end": num("time"),
-                    "cohesive_acceleration": self.abscissa(p),
-                    "wall_time_s": time.perf_counter() - t0,
-                }
-            )
+            out.append(self._result(p, folder, time.perf_counter() - t0))
         return out
+
+    def run_parallel(self, points, names, jobs: int, on_done, log=print, poll_s: float = 2.0):
+        """Run points as separate ``python -m jaxdpi inhaler`` processes, at most ``jobs``
+        at once (each coupled run keeps about one core busy: two on a 2-core CPU finish
+        sooner than one after the other). ``on_done(name, point, result)`` is called in
+        this process as each one finishes (the results file has one writer), in the order
+        they finish. A run's output goes to ``points/<name>/run.log``.
+
+        Ctrl-C (or any error here) sends SIGINT to the running points, which write their
+        checkpoint and stop; the exception is re-raised. A point whose run fails raises
+        RuntimeError naming its log, after the others running have finished.
+        """
+        import os
+        import signal
+        import subprocess
+        import threading
+
+        pending = list(zip(names, points, strict=True))
+        running, failed = [], []
+
+        def on_term(*_):  # kill(1) of this process: stop the points as Ctrl-C does
+            raise KeyboardInterrupt
+
+        main_thread = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, on_term) if main_thread else None
+        try:
+            while pending or running:
+                while pending and len(running) < jobs and not failed:
+                    name, p = pending.pop(0)
+                    cfg_path, folder, resume = self._prepare(p, name)
+                    cmd = self.command(cfg_path, folder, resume)
+                    os.makedirs(folder, exist_ok=True)
+                    logf = open(os.path.join(folder, "run.log"), "a")  # noqa: SIM115
+                    proc = subprocess.Popen(
+                        cmd, stdout=logf, stderr=subprocess.STDOUT, preexec_fn=_default_sigint
+                    )
+                    running.append((name, p, folder, proc, logf, time.perf_counter()))
+                    log(f"point {name}: started ({'resumed' if resume else 'new'}), pid {proc.pid}")
+                still = []
+                for item in running:
+                    name, p, folder, proc, logf, t0 = item
+                    if proc.poll() is None:
+                        still.append(item)
+                        continue
+                    logf.close()
+                    if proc.returncode != 0:
+                        failed.append(f"{name} (exit {proc.returncode}, {folder}/run.log)")
+                        continue
+                    result = self._result(p, folder, time.perf_counter() - t0)
+                    on_done(name, p, result)
+                    log(
+                        f"point {name}: done in {result['wall_time_s']:.0f} s, DF {result['df']:.3f}"
+                    )
+                running = still
+                if failed and not running:
+                    raise RuntimeError(
+                        "inhaler run of sweep point " + "; ".join(failed) + " failed"
+                    )
+                if running:
+                    time.sleep(poll_s)
+        except BaseException:
+            for _, _, _, proc, _, _ in running:  # let them checkpoint and stop
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGINT)
+            for _, _, _, proc, logf, _ in running:
+                try:
+                    proc.wait(timeout=120)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                logf.close()
+            raise
+        finally:
+            if main_thread:
+                signal.signal(signal.SIGTERM, previous)
+
+    @staticmethod
+    def command(cfg_path: str, folder: str, resume: bool) -> list[str]:
+        """The command line of one point's run (a process of its own)."""
+        import sys
+
+        cmd = [sys.executable, "-m", "jaxdpi", "inhaler", "--config", cfg_path, "--out", folder]
+        return cmd + ["--quiet"] + (["--resume"] if resume else [])
+
+    def _prepare(self, point, name):
+        """Write the point's configuration (when it changed) -> (its path, the run
+        folder, whether the run resumes from a checkpoint there)."""
+        import os
+        from pathlib import Path
+
+        from jaxdpi.cli import config as cli_config
+        from jaxdpi.cli import inhaler as cli_inhaler
+        from jaxdpi.io.atomic import atomic_write_text
+
+        folder = self._folder(name)
+        root = os.path.dirname(folder)
+        os.makedirs(root, exist_ok=True)
+        cfg_path = os.path.join(root, f"{name}.toml")
+        text = cli_config.to_toml(self.config(point), cli_inhaler.schema(), comments=False)
+        if not os.path.exists(cfg_path) or Path(cfg_path).read_text() != text:
+            atomic_write_text(cfg_path, text)
+        resume = os.path.exists(os.path.join(folder, cli_inhaler.CHECKPOINT))
+        return cfg_path, folder, resume
+
+    def _result(self, point, folder, wall_time_s) -> dict:
+        """The sweep's results of a finished run, from its ``summary.json``."""
+        import json
+        import os
+
+        with open(os.path.join(folder, "summary.json")) as fh:
+            summ = json.load(fh)
+
+        def num(key):
+            v = summ.get(key)  # null in summary.json: nothing to measure (e.g. none left)
+            return float("nan") if v is None else float(v)
+
+        return {
+            "df": num("df_exit"),
+            "fpf": num("fpf_exit"),
+            "df_dose": num("df_dose"),
+            "fpf_dose": num("fpf_dose"),
+            "carrier_exited_fraction": num("carrier_exited_fraction"),
+            "api_exited_fraction": num("api_exited_fraction"),
+            "t_end": num("time"),
+            "cohesive_acceleration": self.abscissa(point),
+            "wall_time_s": wall_time_s,
+        }
 
     def stored(self, names) -> None:
         """The points' results are in the sweep file: remove their runs' checkpoints
@@ -748,6 +843,15 @@ class InhalerProblem:
 
         for name in names:
             remove(os.path.join(self._folder(name), cli_inhaler.CHECKPOINT))
+
+
+def _default_sigint():
+    """In a point's process before it starts: Ctrl-C's default action back (a sweep started
+    in the background inherits SIGINT ignored, and the point could not be stopped at a
+    checkpoint)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _short(point) -> str:
@@ -801,8 +905,12 @@ def plan(cfg: dict, workdir=None) -> Plan:
     return Plan(problem, points, point_names(len(points)), groups, swept_axes(grid, rows), labels)
 
 
-def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None) -> dict:
+def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None, jobs=1) -> dict:
     """Run (or resume) a sweep; ``store`` keeps finished points and group checkpoints.
+
+    ``jobs`` > 1: run that many points at once as separate processes (problems whose
+    points are whole runs of their own, i.e. the inhaler; a microscale group is already
+    one batched call over its points), each stored as it finishes.
 
     ``store`` has ``finished() -> set of point names`` and ``write_points(names,
     points, results, group=k)`` (atomic; then it removes group ``k``'s checkpoint), and
@@ -822,6 +930,9 @@ def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None) -> 
     import os
 
     p = plan(cfg, workdir=workdir)
+    check_jobs(p.problem, jobs)
+    if jobs > 1:
+        return _run_parallel(p, store, jobs, log)
     done = store.finished()
     has_checkpoints = hasattr(store, "checkpoint")
     ran, skipped = [], []
@@ -868,6 +979,61 @@ def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None) -> 
         exc.detail = (
             f"group {k + 1}/{len(p.groups)}: {where}; {len(store.finished())} finished "
             "points are saved"
+        )
+        raise exc from None
+    return {
+        "ran": ran,
+        "skipped": skipped,
+        "groups": len(p.groups),
+        "wall_time_s": time.perf_counter() - t0,
+    }
+
+
+def check_jobs(problem, jobs) -> None:
+    """Raise ValueError unless ``jobs`` (points run at once) suits ``problem``."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"--jobs: the points run at once must be an integer >= 1, got {jobs!r}")
+    if jobs > 1 and not hasattr(problem, "run_parallel"):
+        raise ValueError(
+            f"--jobs {jobs}: the {problem.name} problem runs a group's points as one batched "
+            "call (sharded over the devices); --jobs > 1 applies to problems whose points "
+            "are separate runs (inhaler)"
+        )
+
+
+def _run_parallel(p: Plan, store, jobs: int, log) -> dict:
+    """:func:`run` for problems with ``run_parallel`` (one point per group)."""
+    done = store.finished()
+    index = {
+        name: k for k, idx in enumerate(p.groups.values()) for name in (p.names[i] for i in idx)
+    }
+    todo = [i for i in range(len(p.points)) if p.names[i] not in done]
+    skipped = [p.names[i] for i in range(len(p.points)) if p.names[i] in done]
+    if skipped:
+        log(f"{len(skipped)} of {len(p.points)} points finished earlier, skipped")
+    if hasattr(p.problem, "stored"):
+        p.problem.stored(skipped)
+    ran = []
+    t0 = time.perf_counter()
+
+    def on_done(name, point, result):
+        store.write_points([name], [point], [result], group=index[name])
+        if hasattr(p.problem, "stored"):
+            p.problem.stored([name])
+        ran.append(name)
+
+    log(f"{len(todo)} points to run, {jobs} at once")
+    try:
+        p.problem.run_parallel(
+            [p.points[i] for i in todo], [p.names[i] for i in todo], jobs, on_done, log=log
+        )
+    except KeyboardInterrupt:
+        from jaxdpi.runner import Interrupted
+
+        exc = Interrupted("sweep", len(ran), len(todo), len(ran))
+        exc.detail = (
+            f"{len(ran)} of {len(todo)} points run this call; the running points stopped at "
+            f"their last checkpoint; {len(store.finished())} finished points are saved"
         )
         raise exc from None
     return {

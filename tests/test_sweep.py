@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 
 import numpy as np
 import pytest
@@ -469,8 +470,10 @@ def test_inhaler_points_run_through_the_inhaler_command_and_resume_inside(tmp_pa
 
 
 @pytest.mark.slow
-def test_inhaler_sweep_of_two_tiny_runs(tmp_path, capsys):
-    """Two real 3-carrier, 0.1 ms coupled runs through `jaxdpi sweep` (about 3 min)."""
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_inhaler_sweep_of_two_tiny_runs(tmp_path, capsys, jobs):
+    """Two real 3-carrier, 0.1 ms coupled runs through `jaxdpi sweep` (about 3 min), one
+    after the other in this process or as two processes at once."""
     cfg = tmp_path / "s.toml"
     cfg.write_text(
         '[sweep]\nproblem = "inhaler"\n[grid]\nhamaker = [1e-20, 1e-19]\n'
@@ -478,10 +481,104 @@ def test_inhaler_sweep_of_two_tiny_runs(tmp_path, capsys):
         "settle_time = 2e-4\n"
     )
     out = tmp_path / "out"
-    assert cli(["sweep", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    argv = ["sweep", "--config", str(cfg), "--out", str(out), "--quiet", "--jobs", str(jobs)]
+    assert cli(argv) == 0
     data = read_sweep(out / "sweep.h5")
     assert len(data["points"]) == 2
     for r in data["results"]:
         assert 0 <= r["carrier_exited_fraction"] <= 1
     assert (out / "points" / "p00001" / "inhaler.h5").exists()
     assert not (out / "points" / "p00001" / "checkpoint.json").exists()  # stored: removed
+
+
+# A stand-in for one point's `jaxdpi inhaler` process (the real one is the slow test's):
+# holds for HOLD seconds (3e-19 J: 60 s), stops with a checkpoint on SIGINT (exit 130) as
+# the inhaler command does, and writes a summary and its [start, end, resumed] times.
+FAKE_RUN = """
+import json, os, signal, sys, time, tomllib
+cfg_path, folder, resumed = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
+a = tomllib.loads(open(cfg_path).read())["params"]["hamaker"]
+os.makedirs(folder, exist_ok=True)
+stop = []
+signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+t0, hold = time.time(), (60.0 if a > 2e-19 and not resumed else 0.4)
+while time.time() - t0 < hold:
+    if stop:
+        open(os.path.join(folder, "checkpoint.json"), "w").write("{}")
+        sys.exit(130)
+    time.sleep(0.01)
+json.dump({"df_exit": a * 1e19, "time": 0.01}, open(os.path.join(folder, "summary.json"), "w"))
+json.dump([t0, time.time(), resumed], open(os.path.join(folder, "span.json"), "w"))
+"""
+
+
+def _fake_command(cfg_path, folder, resume):
+    return [sys.executable, "-c", FAKE_RUN, cfg_path, folder, "1" if resume else "0"]
+
+
+def test_parallel_inhaler_points_overlap_are_stored_as_they_finish_and_stop_on_term(
+    tmp_path, monkeypatch
+):
+    """--jobs 2: two point processes at once, each stored by this process as it finishes;
+    SIGTERM (as Ctrl-C) stops the running point at a checkpoint and keeps the stored ones,
+    and the rerun resumes that point and skips the rest."""
+    import signal
+    import threading
+
+    from jaxdpi.cli import config
+    from jaxdpi.cli.sweep import schema
+
+    monkeypatch.setattr(sweep.InhalerProblem, "command", staticmethod(_fake_command))
+    cfg = _inhaler_cfg('[sweep]\nproblem = "inhaler"\n[grid]\nhamaker = [1e-20, 3e-20, 3e-19]\n')
+    text = config.to_toml(cfg, schema("inhaler"), comments=False)
+    p = sweep.plan(cfg, workdir=tmp_path)
+    store = SweepFile(tmp_path / "sweep.h5", text, "inhaler", p.points, p.swept)
+    timer = threading.Timer(3.0, lambda: os.kill(os.getpid(), signal.SIGTERM))
+    timer.start()
+    t0 = time.perf_counter()
+    try:
+        with pytest.raises(Interrupted) as exc:
+            sweep.run(cfg, store, progress=False, log=lambda m: None, workdir=tmp_path, jobs=2)
+    finally:
+        timer.cancel()
+    assert time.perf_counter() - t0 < 30  # the 60 s point was stopped, not waited for
+    assert "2 finished points are saved" in exc.value.detail
+    assert store.finished() == {"p00000", "p00001"}
+    spans = [json.load(open(tmp_path / "points" / n / "span.json")) for n in ("p00000", "p00001")]
+    assert spans[0][0] < spans[1][1] and spans[1][0] < spans[0][1]  # they ran at once
+    assert (tmp_path / "points" / "p00002" / "checkpoint.json").exists()
+    assert not (tmp_path / "points" / "p00000" / "checkpoint.json").exists()
+    info = sweep.run(cfg, store, progress=False, log=lambda m: None, workdir=tmp_path, jobs=2)
+    assert info["ran"] == ["p00002"] and len(info["skipped"]) == 2
+    assert json.load(open(tmp_path / "points" / "p00002" / "span.json"))[2] is True  # resumed
+    data = read_sweep(tmp_path / "sweep.h5")
+    assert [r["df"] for r in data["results"]] == pytest.approx([0.1, 0.3, 3.0])
+
+
+def test_jobs_are_checked_against_the_problem():
+    with pytest.raises(ValueError, match="--jobs 2: the microscale problem runs"):
+        sweep.check_jobs(sweep.MicroscaleProblem.__new__(sweep.MicroscaleProblem), 2)
+    with pytest.raises(ValueError, match="integer >= 1, got 0"):
+        sweep.check_jobs(sweep.InhalerProblem.__new__(sweep.InhalerProblem), 0)
+    sweep.check_jobs(sweep.InhalerProblem.__new__(sweep.InhalerProblem), 4)
+
+
+def test_a_results_file_resumes_past_added_keys_only_when_told(tmp_path):
+    """A configuration that gained an option since the file was written (the schema grew)
+    is refused unless accepted, then recorded; any changed value is refused naming it."""
+    from jaxdpi.io.sweep_results import config_changes
+
+    old = '[params]\nhamaker = 1e-19\n[coupling]\ndrag_law = "wen_yu"\n'
+    new = old + 'new_option = "auto"\n'
+    assert config_changes(old, new) == (["coupling.new_option = 'auto'"], [])
+    SweepFile(tmp_path / "sweep.h5", old, "toy")
+    with pytest.raises(ValueError, match=r"lacks keys added .*coupling.new_option = 'auto'"):
+        SweepFile(tmp_path / "sweep.h5", new, "toy")
+    SweepFile(tmp_path / "sweep.h5", new, "toy", accept_added_keys=True)
+    SweepFile(tmp_path / "sweep.h5", new, "toy", accept_added_keys=True)  # recorded once
+    attrs = read_sweep(tmp_path / "sweep.h5")["attrs"]
+    (entry,) = json.loads(attrs["config_additions"])
+    assert entry["keys"] == ["coupling.new_option = 'auto'"] and entry["finished_before"] == 0
+    changed = new.replace("1e-19", "2e-19")
+    with pytest.raises(ValueError, match=r"params.hamaker: 1e-19 -> 2e-19"):
+        SweepFile(tmp_path / "sweep.h5", changed, "toy", accept_added_keys=True)

@@ -126,6 +126,19 @@ def add_parser(subparsers):
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quiet", action="store_true", help="no progress bar or log lines")
     p.add_argument("--no-plot", action="store_true", help="do not write figures")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="inhaler sweeps: points run at once, as separate processes (default 1; each "
+        "keeps about one core busy)",
+    )
+    p.add_argument(
+        "--accept-added-keys",
+        action="store_true",
+        help="resume an OUT/sweep.h5 whose configuration lacks only options added to jaxdpi "
+        "since it was written (at their defaults; recorded in the file)",
+    )
     p.set_defaults(_rerun_resumes=True)  # no --resume: the same command resumes (Ctrl-C hint)
     return p
 
@@ -181,18 +194,32 @@ def main(args) -> int:
     problem = cfg["sweep"]["problem"]
     out_dir = args.out
     plan = sweep.plan(cfg, workdir=out_dir)  # validates every point before anything is written
+    sweep.check_jobs(plan.problem, getattr(args, "jobs", 1))
     quiet = args.quiet
     log = (lambda m: None) if quiet else (lambda m: print(m, file=sys.stderr))
     out = check_writable(args.out)
     text = config.to_toml(cfg, schema(problem), comments=False)
-    store = SweepFile(out / "sweep.h5", text, problem, plan.points, plan.swept)
+    store = SweepFile(
+        out / "sweep.h5",
+        text,
+        problem,
+        plan.points,
+        plan.swept,
+        accept_added_keys=getattr(args, "accept_added_keys", False),
+    )
     mesh = local_mesh()
     log(
         f"sweep: {len(plan.points)} points in {len(plan.groups)} batched group(s), "
         f"{1 if mesh is None else mesh.devices.size} device(s); results {out / 'sweep.h5'}"
     )
     info = sweep.run(
-        cfg, store, mesh=mesh, progress=not (args.no_progress or quiet), log=log, workdir=out
+        cfg,
+        store,
+        mesh=mesh,
+        progress=not (args.no_progress or quiet),
+        log=log,
+        workdir=out,
+        jobs=getattr(args, "jobs", 1),
     )
     data = read_sweep(out / "sweep.h5")
     axes = (["label"] if plan.labels else []) + [a for a in plan.swept]

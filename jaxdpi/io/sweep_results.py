@@ -21,7 +21,12 @@ dimensions, slowest first ("" for a scalar), written by :func:`jaxdpi.io.describ
 
 Every group of points is added in one atomic write (:func:`jaxdpi.io.atomic.atomic_h5`):
 an interrupted sweep leaves the file as it was after the last finished group, and the
-rerun skips the points it holds. A file of another configuration or schema is refused.
+rerun skips the points it holds. A file of another configuration or schema is refused,
+naming the keys that differ. A configuration that differs only by keys the schema gained
+since the file was written (a new option, at its default) is refused too, unless the
+caller accepts them (``jaxdpi sweep --accept-added-keys``): the file then records them
+in its ``config_additions`` attribute (JSON list of {keys, accepted (UTC ISO),
+finished_before}), so a reader knows which points ran with them.
 
 Inside a group, the run resumes from the group's checkpoint (:meth:`SweepFile.checkpoint`,
 ``checkpoints/group_<k>.json`` beside the file, the runner's format,
@@ -78,6 +83,34 @@ def config_hash(config_toml: str) -> str:
     return hashlib.sha256(config_toml.encode()).hexdigest()
 
 
+def _flat_toml(text: str) -> dict:
+    import tomllib
+
+    out = {}
+    for section, keys in tomllib.loads(text).items():
+        if isinstance(keys, dict):
+            out.update({f"{section}.{k}": v for k, v in keys.items()})
+        else:
+            out[section] = keys
+    return out
+
+
+def config_changes(stored_toml: str, new_toml: str) -> tuple[list[str], list[str]]:
+    """How a new resolved configuration differs from a stored one.
+
+    Returns ``(added, changed)``: ``"section.key = value"`` for every key the new one sets
+    and the stored one lacks (options added to the schema since), and ``"section.key:
+    stored -> new"`` for every key whose value differs or that the new one lacks."""
+    old, new = _flat_toml(stored_toml), _flat_toml(new_toml)
+    added = [f"{k} = {new[k]!r}" for k in sorted(set(new) - set(old))]
+    changed = [
+        f"{k}: {old[k]!r} -> {new.get(k, '(absent)')!r}"
+        for k in sorted(old)
+        if k not in new or new[k] != old[k]
+    ]
+    return added, changed
+
+
 def _axis_units(axis) -> str:
     return axis.unit or "1"  # AXES writes "" for counts (the CLI's convention)
 
@@ -97,13 +130,25 @@ def _result(group, name, value):
 class SweepFile:
     """The results file of one sweep configuration (TOML text) at ``path``."""
 
-    def __init__(self, path, config_toml: str, problem: str, points=None, swept=()):
+    def __init__(
+        self, path, config_toml: str, problem: str, points=None, swept=(), accept_added_keys=False
+    ):
+        """Open (or create) ``path`` for the sweep whose resolved configuration is
+        ``config_toml``.
+
+        Raises:
+            ValueError: the file holds another schema or another configuration (the
+                message names the keys that differ), or one that differs only by added
+                keys and ``accept_added_keys`` is False.
+        """
         import jax
 
         from jaxdpi.sweep import AXES
 
         self.path = Path(path)
         self.hash = config_hash(config_toml)
+        if self._accept_added(config_toml, accept_added_keys):
+            return
         if refuse_other_run(self.path, SCHEMA, self.hash, "sweep configuration"):
             return
 
@@ -127,6 +172,50 @@ class SweepFile:
             pts.attrs["attr_units"] = json.dumps({n: _axis_units(a) for n, a in AXES.items()})
 
         atomic_h5(self.path, header, copy=False)
+
+    def _accept_added(self, config_toml: str, accept: bool) -> bool:
+        """True if the file exists with this schema and a configuration that differs from
+        ``config_toml`` only by added keys, accepted (and recorded); False if it is absent
+        or identical (the ordinary checks follow). Raises ValueError otherwise."""
+        if not self.path.exists():
+            return False
+        with h5py.File(self.path, "r") as f:
+            if f.attrs.get("schema") != SCHEMA or f.attrs.get("config_hash") == self.hash:
+                return False
+            stored = str(f.attrs.get("config_toml", ""))
+            history = json.loads(f.attrs.get("config_additions", "[]"))
+        import tomllib
+
+        try:
+            added, changed = config_changes(stored, config_toml)
+        except tomllib.TOMLDecodeError:  # not a resolved configuration: the plain refusal
+            return False
+        if changed:
+            more = f"; and {len(changed) - 4} more" if len(changed) > 4 else ""
+            shown = "; ".join(changed[:4]) + more
+            raise ValueError(
+                f"{self.path} holds results of a different sweep configuration ({shown}); "
+                "choose another output folder (or delete the file) to start afresh"
+            )
+        if not accept:
+            raise ValueError(
+                f"{self.path} holds results of a different sweep configuration: it lacks "
+                f"keys added since it was written ({'; '.join(added)}). If these defaults "
+                "reproduce how its points ran, rerun with --accept-added-keys to continue "
+                "(recorded in the file); otherwise choose another output folder"
+            )
+        if not any(entry["keys"] == added for entry in history):
+            entry = {
+                "keys": added,
+                "accepted": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+                "finished_before": len(self.finished()),
+            }
+
+            def record(f):
+                f.attrs["config_additions"] = json.dumps(history + [entry])
+
+            atomic_h5(self.path, record)
+        return True
 
     def finished(self) -> set:
         """Names of the points already written."""
