@@ -712,13 +712,12 @@ class InhalerProblem:
         at once (each coupled run keeps about one core busy: two on a 2-core CPU finish
         sooner than one after the other). ``on_done(name, point, result)`` is called in
         this process as each one finishes (the results file has one writer), in the order
-        they finish. A run's output goes to ``points/<name>/run.log``.
+        they finish. A run's output goes to ``points/<name>.log``.
 
         Ctrl-C (or any error here) sends SIGINT to the running points, which write their
         checkpoint and stop; the exception is re-raised. A point whose run fails raises
         RuntimeError naming its log, after the others running have finished.
         """
-        import os
         import signal
         import subprocess
         import threading
@@ -731,17 +730,20 @@ class InhalerProblem:
 
         main_thread = threading.current_thread() is threading.main_thread()
         previous = signal.signal(signal.SIGTERM, on_term) if main_thread else None
+        if main_thread and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+            # started in the background (SIGINT ignored, and inherited so by the points'
+            # processes): handle it here, so that the points are started with the default
+            # action and can be stopped at a checkpoint
+            signal.signal(signal.SIGINT, signal.default_int_handler)
         try:
             while pending or running:
                 while pending and len(running) < jobs and not failed:
                     name, p = pending.pop(0)
                     cfg_path, folder, resume = self._prepare(p, name)
                     cmd = self.command(cfg_path, folder, resume)
-                    os.makedirs(folder, exist_ok=True)
-                    logf = open(os.path.join(folder, "run.log"), "a")  # noqa: SIM115
-                    proc = subprocess.Popen(
-                        cmd, stdout=logf, stderr=subprocess.STDOUT, preexec_fn=_default_sigint
-                    )
+                    # beside the run folder: the inhaler refuses a non-empty folder of no run
+                    logf = open(folder + ".log", "a")  # noqa: SIM115
+                    proc = subprocess.Popen(cmd, stdout=logf, stderr=subprocess.STDOUT)
                     running.append((name, p, folder, proc, logf, time.perf_counter()))
                     log(f"point {name}: started ({'resumed' if resume else 'new'}), pid {proc.pid}")
                 still = []
@@ -752,7 +754,7 @@ class InhalerProblem:
                         continue
                     logf.close()
                     if proc.returncode != 0:
-                        failed.append(f"{name} (exit {proc.returncode}, {folder}/run.log)")
+                        failed.append(f"{name} (exit {proc.returncode}, see {folder}.log)")
                         continue
                     result = self._result(p, folder, time.perf_counter() - t0)
                     on_done(name, p, result)
@@ -843,15 +845,6 @@ class InhalerProblem:
 
         for name in names:
             remove(os.path.join(self._folder(name), cli_inhaler.CHECKPOINT))
-
-
-def _default_sigint():
-    """In a point's process before it starts: Ctrl-C's default action back (a sweep started
-    in the background inherits SIGINT ignored, and the point could not be stopped at a
-    checkpoint)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _short(point) -> str:

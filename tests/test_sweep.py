@@ -582,3 +582,19 @@ def test_a_results_file_resumes_past_added_keys_only_when_told(tmp_path):
     changed = new.replace("1e-19", "2e-19")
     with pytest.raises(ValueError, match=r"params.hamaker: 1e-19 -> 2e-19"):
         SweepFile(tmp_path / "sweep.h5", changed, "toy", accept_added_keys=True)
+
+
+def test_a_failed_parallel_point_names_its_log_and_keeps_the_others(tmp_path, monkeypatch):
+    def command(cfg_path, folder, resume):
+        if "p00000" in folder:
+            return [sys.executable, "-c", "import sys; print('bad point'); sys.exit(3)"]
+        return _fake_command(cfg_path, folder, resume)
+
+    monkeypatch.setattr(sweep.InhalerProblem, "command", staticmethod(command))
+    cfg = _inhaler_cfg('[sweep]\nproblem = "inhaler"\n[grid]\nhamaker = [1e-20, 3e-20]\n')
+    p = sweep.plan(cfg, workdir=tmp_path)
+    done = []
+    with pytest.raises(RuntimeError, match=r"p00000 \(exit 3, see .*p00000.log\) failed"):
+        p.problem.run_parallel(p.points, p.names, 2, lambda n, *_: done.append(n), log=print)
+    assert done == ["p00001"]
+    assert (tmp_path / "points" / "p00000.log").read_text().strip() == "bad point"
