@@ -169,3 +169,34 @@ def test_the_identifiability_example_brackets_its_true_hamaker_by_a_decade_each_
     assert cfg["fit"]["problem"] == "inhaler" and cfg["fit"].get("target") is None
     np.testing.assert_allclose([lo / a_true, hi / a_true], [0.1, 10.0])
     assert cfg["dose"]["api_per_carrier"] % cfg["dose"]["factor"] == 0
+
+
+def test_jobs_run_the_seeds_of_one_hamaker_together_with_the_same_answer(
+    tmp_path, capsys, runs, monkeypatch
+):
+    """--jobs 2: the seeds of each A go to InhalerProblem.run_parallel together (here a
+    stand-in that finishes them in reverse order, as processes may), and the fit is the
+    one-at-a-time fit's, run for run."""
+    batches = []
+
+    def run_parallel(self, points, names, jobs, on_done, log=print):
+        batches.append((jobs, list(names)))
+        for p, name in reversed(list(zip(points, names))):
+            (result,) = self.run_group([p], names=[name])
+            on_done(name, p, result)
+
+    monkeypatch.setattr(InhalerProblem, "run_parallel", run_parallel)
+    text = "target_hamaker = 2e-19\nseeds = [0, 1, 2]\nbracket = [1e-20, 1e-17]\n"
+    cfg = _config(tmp_path, text)
+    rc, _, err = _run(["fit", "--config", cfg, "--out", str(tmp_path / "one")], capsys)
+    assert rc == 0, err
+    assert batches == []
+    rc, _, err = _run(["fit", "--config", cfg, "--out", str(tmp_path / "two"), "--jobs", "2"], capsys)
+    assert rc == 0, err
+    one, two = (json.loads((tmp_path / d / "fit.json").read_text()) for d in ("one", "two"))
+    assert two["hamaker_J"] == one["hamaker_J"] and two["history"] == one["history"]
+    assert len(batches) == two["evaluations"] + 1 and all(
+        j == 2 and len(names) == 3 for j, names in batches
+    )
+    rc, _, err = _run(["fit", "--config", cfg, "--out", str(tmp_path / "x"), "--jobs", "0"], capsys)
+    assert rc == 2 and "--jobs 0: must be >= 1" in err

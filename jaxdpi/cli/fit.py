@@ -157,6 +157,12 @@ def add_parser(subparsers):
     )
     add_config_options(p, "fit_out", "TOML configuration")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="inhaler fits: runs at once as separate processes (the seeds of one A; default 1)",
+    )
     return p
 
 
@@ -366,6 +372,12 @@ def main(args) -> int:
 
     cfg = resolve_config(args.config)  # before anything is written
     problem = cfg["fit"]["problem"]
+    jobs = getattr(args, "jobs", 1)
+    if jobs < 1 or (jobs > 1 and problem != "inhaler"):
+        raise config.ConfigError(
+            f"--jobs {jobs}: must be >= 1, and > 1 only for [fit] problem = 'inhaler' (the "
+            "microscale fit batches its seeds and speeds in one call)"
+        )
     if args.print_config:
         title = "jaxdpi fit configuration (TOML). Every key is optional."
         sys.stdout.write(config.to_toml(cfg, schema(problem), title=title))
@@ -376,7 +388,7 @@ def main(args) -> int:
     if problem == "inhaler":
         from jaxdpi.cli import fit_inhaler
 
-        summary = fit_inhaler.run(cfg, args.out, log, progress=not args.quiet)
+        summary = fit_inhaler.run(cfg, args.out, log, progress=not args.quiet, jobs=jobs)
     else:
         summary = run(cfg, log)
     summary["config"] = cfg

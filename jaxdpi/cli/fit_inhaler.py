@@ -135,13 +135,15 @@ def _problem(cfg: dict, out: str):
     return InhalerProblem({**{s: cfg[s] for s in SECTIONS}, "sweep": {}}, workdir=out)
 
 
-def run(cfg: dict, out: str, log=lambda m: None, progress: bool = False) -> dict:
+def run(cfg: dict, out: str, log=lambda m: None, progress: bool = False, jobs: int = 1) -> dict:
     """Solve seed-mean quantity(ln A) = target by Brent's method, one inhaler run per
     (A, seed), and return the summary written to ``fit.json``.
 
     Args:
         cfg: the resolved configuration (:func:`schema`). out: the output folder (runs,
             evaluations.json). log: line logger. progress: the runs' own progress lines.
+        jobs: runs at once, as separate processes (the seeds of one A; Brent's next A
+            depends on this one's mean, so no more than the seeds run together).
     Raises:
         ValueError when a run lets no API out (its FPF/DF of what left is undefined), or
         when the bracket does not straddle the target.
@@ -158,22 +160,30 @@ def run(cfg: dict, out: str, log=lambda m: None, progress: bool = False) -> dict
     t0 = time.perf_counter()
     counts = {"run": 0, "reused": 0}
 
+    def store_run(name, point, result):
+        store.runs[name] = {"hamaker_J": point["hamaker"], "seed": point["seed"], **result}
+        store.save()
+        problem.stored([name])
+        counts["run"] += 1
+
     def per_seed(log_a: float) -> list[float]:
         hamaker = math.exp(log_a)
+        names = [run_name(hamaker, seed) for seed in seeds]
+        todo = [(n, {"hamaker": hamaker, "seed": s}) for n, s in zip(names, seeds, strict=True)]
+        todo = [(n, p) for n, p in todo if n not in store.runs]
+        counts["reused"] += len(seeds) - len(todo)
+        for name, point in todo:
+            log(f"[fit] run {name} (A = {hamaker:.6g} J, seed {point['seed']})")
+        if jobs > 1 and len(todo) > 1:  # the seeds at this A as processes at once
+            problem.run_parallel(
+                [p for _, p in todo], [n for n, _ in todo], jobs, store_run, log=log
+            )
+        for name, point in todo:
+            if name not in store.runs:
+                (result,) = problem.run_group([point], progress=progress, names=[name])
+                store_run(name, point, result)
         values = []
-        for seed in seeds:
-            name = run_name(hamaker, seed)
-            if name in store.runs:
-                counts["reused"] += 1
-            else:
-                log(f"[fit] run {name} (A = {hamaker:.6g} J, seed {seed})")
-                (result,) = problem.run_group(
-                    [{"hamaker": hamaker, "seed": seed}], progress=progress, names=[name]
-                )
-                store.runs[name] = {"hamaker_J": hamaker, "seed": seed, **result}
-                store.save()
-                problem.stored([name])
-                counts["run"] += 1
+        for name in names:
             v = store.runs[name].get(q)
             if v is None or not math.isfinite(v):
                 raise ValueError(
