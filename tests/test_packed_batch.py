@@ -1,7 +1,8 @@
 """Batches stepped as one packed system (jaxdpi.dem.packed) against vmap over members.
 
 Reference: the vmapped batch, whose members equal their own single runs
-(tests/test_transforms.py). Packing only relabels the members' lists, so the first
+(tests/test_transforms.py). The same batches also run packed in two parts on two host
+threads (:mod:`jaxdpi.dem.threads`), which rebuild apart: round-off again. Packing only relabels the members' lists, so the first
 step's forces agree to round-off and trajectories to round-off amplified by the
 contact dynamics; list growth at a rebuild drops no contact in either layout.
 """
@@ -13,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxdpi.dem import DEMConfig, PlaneWall, Simulation, broadcast_params, make_particles
+from jaxdpi.dem import DEMConfig, PlaneWall, Simulation, broadcast_params, make_particles, threads
 from jaxdpi.dem.packed import shared_params
 
 from dem_cases import R_API, R_CARRIER, no_gravity_params
@@ -48,14 +49,19 @@ def wall_sim(member, skin=20e-9, margin=1.5):
     return Simulation(member, params, walls=walls, config=cfg, dt=2e-9, overlap_tolerance=1.0)
 
 
-def run_both_layouts(sim, members, n_steps):
+def run_both_layouts(sim, members, n_steps, threaded=False):
+    """The batch vmapped and packed in one part; with ``threaded`` also packed in two
+    parts on two host threads (``"threads"``, :mod:`jaxdpi.dem.threads`)."""
     batch = broadcast_params(sim.params, len(members))
     states = sim.init_batch(members, batch)
     out, rebuilds = {}, {}
-    for layout in ("vmap", "packed"):
-        sim.batch_layout, sim.rebuild_count = layout, 0
-        out[layout] = sim.run_batch(states, n_steps, batch, chunk_steps=100)
-        rebuilds[layout] = sim.rebuild_count
+    runs = [("vmap", 1), ("packed", 1)] + ([("threads", 2)] if threaded else [])
+    for name, parts in runs:
+        sim.batch_layout = "packed" if name == "threads" else name
+        sim.batch_threads, sim.rebuild_count = parts, 0
+        out[name] = sim.run_batch(states, n_steps, batch, chunk_steps=100)
+        rebuilds[name] = sim.rebuild_count
+    sim.batch_threads = "auto"
     return states, out, rebuilds
 
 
@@ -66,13 +72,21 @@ def test_packed_and_vmapped_batches_give_one_trajectory_through_rebuilds():
     f_v, f_p = np.asarray(out["vmap"].force), np.asarray(out["packed"].force)
     assert np.max(np.abs(f_v)) > 0
     assert np.max(np.abs(f_v - f_p)) <= 1e-12 * np.max(np.abs(f_v))  # step 1: round-off
-    states, out, rebuilds = run_both_layouts(sim, members, 150)
+    states, out, rebuilds = run_both_layouts(sim, members, 150, threaded=True)
+    parts = threads.split(states, broadcast_params(sim.params, 3), 2)
+    assert [n for _, _, n in parts] == [2, 1]  # the second part: member 2 and a copy of it
+    assert {int(np.asarray(p.step).shape[0]) for p, _, _ in parts} == {2}  # one shape
     assert rebuilds["packed"] == rebuilds["vmap"] > 2  # the lists were rebuilt in the run
     a, b = out["vmap"].particles, out["packed"].particles
     assert float(jnp.max(a.v[:, 0, 2])) > -0.3  # the carriers hit the wall: forces acted
     assert float(jnp.max(jnp.abs(a.x - b.x))) < 1e-12 * R_CARRIER
     scale = float(jnp.max(jnp.abs(a.v)))
     assert float(jnp.max(jnp.abs(a.v - b.v))) < 1e-9 * scale
+    # two parts (2 members + 1 padded with a copy) on two threads, rebuilding apart
+    c = out["threads"].particles
+    assert c.x.shape == b.x.shape and np.asarray(out["threads"].step).tolist() == [150] * 3
+    assert float(jnp.max(jnp.abs(c.x - b.x))) < 1e-12 * R_CARRIER
+    assert float(jnp.max(jnp.abs(c.v - b.v))) < 1e-9 * scale
     for la, lb in zip(out["vmap"].pair_lists, out["packed"].pair_lists):
         np.testing.assert_array_equal(np.asarray(la.i), np.asarray(lb.i))  # member slots
         assert float(jnp.max(jnp.abs(la.xi - lb.xi))) <= 1e-9 * max(
@@ -104,16 +118,24 @@ def test_a_list_that_overflows_in_a_packed_run_grows_and_loses_no_contact():
     assert np.asarray(states.pair_lists[0].count).tolist() == [0, 0]
     start_capacity = states.pair_lists[0].capacity
     out, regrow = {}, {}
-    for layout in ("vmap", "packed"):
-        sim.batch_layout, sim.regrow_count = layout, 0
-        out[layout] = sim.run_batch(states, 300, broadcast_params(sim.params, 2), chunk_steps=100)
-        regrow[layout] = sim.regrow_count
+    # "threads": packed, one member per part on two host threads: only member 1's part
+    # grows its list, and the parts are joined at the larger size (jaxdpi.dem.threads)
+    for name, layout, parts in (("vmap", "vmap", 1), ("packed", "packed", 1), ("threads", "packed", 2)):
+        sim.batch_layout, sim.batch_threads, sim.regrow_count = layout, parts, 0
+        out[name] = sim.run_batch(states, 300, broadcast_params(sim.params, 2), chunk_steps=100)
+        regrow[name] = sim.regrow_count
     assert regrow["packed"] == regrow["vmap"] >= 1
     after = np.asarray(out["packed"].pair_lists[0].count).tolist()
     assert after[0] == 0 and after[1] == 60 > start_capacity  # member 1 gathered its API
     a, b = out["vmap"].particles, out["packed"].particles
     assert float(jnp.max(jnp.abs(a.x - b.x))) < 1e-12 * R_CARRIER
     assert not bool(np.any(np.asarray(out["packed"].overflow)))
+    joined = out["threads"].pair_lists[0]
+    assert joined.capacity == out["packed"].pair_lists[0].capacity > start_capacity
+    assert np.asarray(joined.count).tolist() == [0, 60]
+    assert not bool(np.any(np.asarray(out["threads"].overflow)))
+    c = out["threads"].particles
+    assert float(jnp.max(jnp.abs(c.x - b.x))) < 1e-12 * R_CARRIER
 
 
 def test_packing_needs_one_parameter_set(monkeypatch):

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxdpi.dem import checks, chunks, integrate, packed
+from jaxdpi.dem import checks, chunks, integrate, packed, threads
 from jaxdpi.dem.checks import _OVERLAP, _OVERLAP_BATCH, NonFiniteStateError
 from jaxdpi.dem.integrate import DEMState
 from jaxdpi.dem.neighbors import allocate_pair_lists, allocate_wall_lists, build, resize_wall_list
@@ -56,6 +56,11 @@ class Simulation:
             members). ``"vmap"``: ``vmap`` over the members. ``"auto"`` (default):
             packed when the members share their parameters and the batch is on one
             device, else vmap. Both give the same trajectories up to round-off.
+        batch_threads: in how many parts :meth:`run_batch` advances a batch at once, one
+            host thread each (:mod:`jaxdpi.dem.threads`): an int >= 1, or ``"auto"``
+            (default: on the CPU one part per usable core, at least 4 members each; one
+            part on a GPU or for a sharded batch). Parts agree with the whole batch up
+            to round-off.
 
     Raises:
         ValueError / UnsafeTimeStepError for bad input, naming the parameter.
@@ -71,6 +76,7 @@ class Simulation:
         max_speed=1.0,
         overlap_tolerance=0.01,
         batch_layout="auto",
+        batch_threads="auto",
     ):
         if batch_layout not in BATCH_LAYOUTS:
             raise ValueError(
@@ -78,6 +84,7 @@ class Simulation:
                 f"got {batch_layout!r}"
             )
         self.batch_layout = batch_layout
+        self.batch_threads = threads.check_threads(batch_threads)
         self.params = DEMParams.create() if params is None else params
         validate_params(self.params)
         if dt is None:  # no step given: take the advisor's recommendation
@@ -247,9 +254,23 @@ class Simulation:
         return self._drive(state, n_steps, params, False, chunk_steps, on_chunk)
 
     def run_batch(self, states: DEMState, n_steps: int, params_batch, chunk_steps=5000):
-        """Advance a stacked batch of states (see :meth:`init_batch`) with batched params."""
+        """Advance a stacked batch of states (see :meth:`init_batch`) with batched params,
+        in :attr:`batch_threads` parts at once."""
         validate_params(params_batch)
-        return self._drive(states, n_steps, params_batch, True, chunk_steps, None)
+        n_members = int(np.asarray(states.step).shape[0])
+        n_parts = threads.parts_for(self.batch_threads, n_members, states)
+        if n_parts == 1:
+            return self._drive(states, n_steps, params_batch, True, chunk_steps, None)
+        import concurrent.futures
+
+        parts = threads.split(states, params_batch, n_parts)
+        with concurrent.futures.ThreadPoolExecutor(len(parts)) as pool:
+            futures = [
+                pool.submit(self._drive, s, n_steps, p, True, chunk_steps, None)
+                for s, p, _ in parts
+            ]
+            done = [f.result() for f in futures]
+        return threads.join([(d, n) for d, (_, _, n) in zip(done, parts, strict=True)], self)
 
     def _drive(self, state, n_steps, params, batched, chunk_steps, on_chunk):
         n_steps = int(n_steps)
