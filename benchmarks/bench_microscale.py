@@ -6,10 +6,13 @@ Usage: ``python benchmarks/bench_microscale.py [--steps 4000] [--seeds 10] [--sp
    1 m/s, real stiffness, dt = 2 ns) run to jaxdpi's stopping rule: wall time (compile
    excluded: the layout is compiled by a first, discarded run) and steps/s.
 2. ``seeds x speeds`` impacts for ``--steps`` steps (approach + contact): one batched
-   call against the same runs one by one (``Simulation.run``), compile excluded. The
+   call (median of ``--repeats`` after a discarded one) against the same runs one by one
+   (``Simulation.run``), compile excluded. The
    batch runs in each of ``--batch-layouts`` (``packed``: the members as one system,
    the default for members sharing their parameters; ``vmap``: vmap over members), in
-   the order given; ``batch_speedup`` is the first layout's.
+   the order given, each with every ``--batch-threads`` value (``auto``: the batch in
+   one part per usable core, on host threads; ``1``: one part); ``batch_speedup`` is
+   the first layout's with the first threads value.
 3. The authors' protocol (1 ms formation + 200 us approach + 300 us after contact =
    7.5e5 steps per impact) for a 50-run panel, *derived* from the measured batched
    throughput (labelled as such), next to the LIGGGHTS anchor (4-5 min on 2 cores).
@@ -45,6 +48,14 @@ def main(argv=None):
     ap.add_argument("--speeds", type=int, default=5)
     ap.add_argument(
         "--chunk", type=int, default=ImpactSpec().chunk_steps, help="steps per compiled call"
+    )
+    ap.add_argument("--repeats", type=int, default=3, help="timed batched runs (median)")
+    ap.add_argument(
+        "--batch-threads",
+        nargs="+",
+        default=["auto", "1"],
+        help="Simulation.batch_threads values to time for every layout (auto: one part "
+        "per usable core; 1: the whole batch on one thread)",
     )
     ap.add_argument(
         "--batch-layouts",
@@ -89,12 +100,18 @@ def main(argv=None):
     states = _batch.init_batch(sim, members, pb)
     batched_s = {}
     for layout in args.batch_layouts:
-        sim.batch_layout = layout
-        jax.block_until_ready(sim.run_batch(states, 200, pb).particles.x)  # compile
-        t0 = time.perf_counter()
-        out = sim.run_batch(states, args.steps, pb, chunk_steps=args.chunk)
-        jax.block_until_ready(out.particles.x)
-        batched_s[layout] = time.perf_counter() - t0
+        for threads in args.batch_threads:
+            sim.batch_layout = layout
+            sim.batch_threads = threads if threads == "auto" else int(threads)
+            # a first, discarded run of the same length compiles everything it meets
+            # (the rebuilds' programs too); then the median of --repeats
+            times = []
+            for _ in range(1 + args.repeats):
+                t0 = time.perf_counter()
+                out = sim.run_batch(states, args.steps, pb, chunk_steps=args.chunk)
+                jax.block_until_ready(out.particles.x)
+                times.append(time.perf_counter() - t0)
+            batched_s[f"{layout}_threads_{threads}"] = float(np.median(times[1:]))
     single = [_batch.unstack(states, k) for k in range(b)]
     jax.block_until_ready(sim.run(single[0], 200, params).particles.x)  # compile
     t0 = time.perf_counter()
@@ -109,7 +126,7 @@ def main(argv=None):
             f"({b * args.steps / secs:.0f} member-steps/s); speed-up {serial_s / secs:.2f}x "
             f"over one by one ({serial_s:.2f} s, {serial_rate:.0f} steps/s)"
         )
-    first = args.batch_layouts[0]
+    first = f"{args.batch_layouts[0]}_threads_{args.batch_threads[0]}"
     batched_rate = b * args.steps / batched_s[first]
     literal_steps = 750_000
     derived = 50 * literal_steps / batched_rate
