@@ -6,8 +6,9 @@ Usage: ``python benchmarks/bench_microscale.py [--steps 4000] [--seeds 10] [--sp
    1 m/s, real stiffness, dt = 2 ns) run to jaxdpi's stopping rule: wall time (compile
    excluded: the layout is compiled by a first, discarded run) and steps/s.
 2. ``seeds x speeds`` impacts for ``--steps`` steps (approach + contact): one batched
-   call (median of ``--repeats`` after a discarded one) against the same runs one by one
-   (``Simulation.run``), compile excluded. The
+   call against the same runs one by one (``Simulation.run``), compile excluded (a first
+   run of each is discarded); ``--repeats`` rounds, each timing every configuration and
+   the one-by-one runs in turn, and the medians. The
    batch runs in each of ``--batch-layouts`` (``packed``: the members as one system,
    the default for members sharing their parameters; ``vmap``: vmap over members), in
    the order given, each with every ``--batch-threads`` value (``auto``: the batch in
@@ -98,26 +99,40 @@ def main(argv=None):
     sim = impact_simulation(spec, imp)  # wall, the microscale default settings
     pb = broadcast_params(params, b)
     states = _batch.init_batch(sim, members, pb)
-    batched_s = {}
-    for layout in args.batch_layouts:
-        for threads in args.batch_threads:
-            sim.batch_layout = layout
-            sim.batch_threads = threads if threads == "auto" else int(threads)
-            # a first, discarded run of the same length compiles everything it meets
-            # (the rebuilds' programs too); then the median of --repeats
-            times = []
-            for _ in range(1 + args.repeats):
-                t0 = time.perf_counter()
-                out = sim.run_batch(states, args.steps, pb, chunk_steps=args.chunk)
-                jax.block_until_ready(out.particles.x)
-                times.append(time.perf_counter() - t0)
-            batched_s[f"{layout}_threads_{threads}"] = float(np.median(times[1:]))
+    configs = [(layout, t) for layout in args.batch_layouts for t in args.batch_threads]
+
+    def batched_run(layout, threads):
+        sim.batch_layout = layout
+        sim.batch_threads = threads if threads == "auto" else int(threads)
+        t0 = time.perf_counter()
+        out = sim.run_batch(states, args.steps, pb, chunk_steps=args.chunk)
+        jax.block_until_ready(out.particles.x)
+        return time.perf_counter() - t0
+
     single = [_batch.unstack(states, k) for k in range(b)]
-    jax.block_until_ready(sim.run(single[0], 200, params).particles.x)  # compile
-    t0 = time.perf_counter()
-    for st in single:
-        jax.block_until_ready(sim.run(st, args.steps, params, chunk_steps=args.chunk).particles.x)
-    serial_s = time.perf_counter() - t0
+
+    def serial_run():
+        t0 = time.perf_counter()
+        for st in single:
+            out = sim.run(st, args.steps, params, chunk_steps=args.chunk)
+            jax.block_until_ready(out.particles.x)
+        return time.perf_counter() - t0
+
+    # a first, discarded run of each compiles everything it meets (the rebuilds' programs
+    # too); then --repeats rounds, each timing every configuration and the one-by-one runs
+    # in turn (this shared VM's speed drifts: interleaving keeps the ratios of one round),
+    # and the medians
+    for layout, threads in configs:
+        batched_run(layout, threads)
+    jax.block_until_ready(sim.run(single[0], 200, params).particles.x)
+    rounds = {c: [] for c in configs}
+    serial_times = []
+    for _ in range(args.repeats):
+        for c in configs:
+            rounds[c].append(batched_run(*c))
+        serial_times.append(serial_run())
+    batched_s = {f"{lay}_threads_{t}": float(np.median(rounds[(lay, t)])) for lay, t in configs}
+    serial_s = float(np.median(serial_times))
     n = members[0].x.shape[0]
     serial_rate = b * args.steps / serial_s
     for layout, secs in batched_s.items():

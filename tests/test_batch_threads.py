@@ -19,8 +19,11 @@ def test_batch_threads_is_checked_and_auto_follows_the_cores(monkeypatch):
     assert threads.parts_for(8, 3, state) == 3  # at most one part per member
     assert threads.parts_for(1, 100, state) == 1
     monkeypatch.setattr(threads, "usable_cores", lambda: 2)
-    assert threads.parts_for("auto", 100, state) == 2
-    assert threads.parts_for("auto", 7, state) == 1  # at least MIN_MEMBERS members per part
+    assert threads.parts_for("auto", 100, state) == 3  # one more than the cores
+    assert threads.parts_for("auto", 10, state) == 2  # at least MIN_MEMBERS members per part
+    assert threads.parts_for("auto", 7, state) == 1
+    monkeypatch.setattr(threads, "usable_cores", lambda: 1)
+    assert threads.parts_for("auto", 100, state) == 1
     monkeypatch.setenv("JAXDPI_BATCH_THREADS", "3")
     assert threads.parts_for("auto", 100, state) == 3
     monkeypatch.setenv("JAXDPI_BATCH_THREADS", "many")

@@ -58,8 +58,8 @@ class Simulation:
             device, else vmap. Both give the same trajectories up to round-off.
         batch_threads: in how many parts :meth:`run_batch` advances a batch at once, one
             host thread each (:mod:`jaxdpi.dem.threads`): an int >= 1, or ``"auto"``
-            (default: on the CPU one part per usable core, at least 4 members each; one
-            part on a GPU or for a sharded batch). Parts agree with the whole batch up
+            (default: on the CPU one part more than the usable cores, at least 4 members
+            each; one part on one core, on a GPU or for a sharded batch). Parts agree with the whole batch up
             to round-off.
 
     Raises:

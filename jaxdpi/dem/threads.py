@@ -17,8 +17,9 @@ rebuilt at their current positions before they are joined (contact histories are
 by the rebuild).
 
 ``Simulation(batch_threads=...)``: an int (at most one part per member), or ``"auto"``
-(default): on the CPU, one part per core this process may use
-(``os.sched_getaffinity``), at least :data:`MIN_MEMBERS` members each; one part on other platforms (a GPU runs the whole
+(default): on the CPU, one part more than the cores this process may use
+(``os.sched_getaffinity``; one part on one core), at least :data:`MIN_MEMBERS` members
+each; one part on other platforms (a GPU runs the whole
 batch as one program) and for a batch sharded over several devices.
 ``$JAXDPI_BATCH_THREADS`` overrides ``"auto"``.
 """
@@ -71,7 +72,13 @@ def parts_for(requested, n_members: int, states) -> int:
     platform = next(iter(devices)).platform if devices else jax.default_backend()
     if platform != "cpu":
         return 1
-    return max(1, min(usable_cores(), n_members // MIN_MEMBERS))
+    cores = usable_cores()
+    # one part more than cores: while a part's thread is on the host (the rebuild
+    # decision between compiled calls, a list build's sync) another part keeps the core
+    # busy. Measured on 2 cores, 50 impacts: 2 parts 82k, 3 parts 100k member-steps/s
+    # (benchmarks/PROFILE_NOTES.md, eighteenth session)
+    wanted = cores + 1 if cores > 1 else 1
+    return max(1, min(wanted, n_members // MIN_MEMBERS))
 
 
 def _take(tree, b: int, idx):
