@@ -730,7 +730,8 @@ class InhalerProblem:
 
         main_thread = threading.current_thread() is threading.main_thread()
         previous = signal.signal(signal.SIGTERM, on_term) if main_thread else None
-        if main_thread and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        previous_int = signal.getsignal(signal.SIGINT)
+        if main_thread and previous_int is signal.SIG_IGN:
             # started in the background (SIGINT ignored, and inherited so by the points'
             # processes): handle it here, so that the points are started with the default
             # action and can be stopped at a checkpoint
@@ -782,6 +783,7 @@ class InhalerProblem:
         finally:
             if main_thread:
                 signal.signal(signal.SIGTERM, previous)
+                signal.signal(signal.SIGINT, previous_int)
 
     @staticmethod
     def command(cfg_path: str, folder: str, resume: bool) -> list[str]:
