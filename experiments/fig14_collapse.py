@@ -65,10 +65,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from jaxdpi import sweep
-    from jaxdpi.cli import config
-    from jaxdpi.cli.sweep import resolve_config, schema
+    from jaxdpi.cli.sweep import open_store, resolve_config
     from jaxdpi.io.hdf5_results import check_writable
-    from jaxdpi.io.sweep_results import SweepFile, read_sweep
+    from jaxdpi.io.sweep_results import read_sweep
     from jaxdpi.plot.sweep import collapse_figure
     from jaxdpi.runner.shard import local_mesh
 
@@ -82,15 +81,7 @@ def main(argv=None) -> int:
         print(f"fig14_collapse: {args.out}/sweep.h5 does not exist: nothing to report")
         return 1
     out = check_writable(args.out)
-    text = config.to_toml(cfg, schema(problem), comments=False)
-    store = SweepFile(
-        out / "sweep.h5",
-        text,
-        problem,
-        plan.points,
-        plan.swept,
-        accept_added_keys=args.accept_added_keys,
-    )
+    store = open_store(cfg, plan, out, args.accept_added_keys)
     code, finished_before = 0, len(store.finished())
     if not args.report_only:
         try:

@@ -976,6 +976,11 @@ def run(cfg: dict, store, mesh=None, progress=True, log=print, workdir=None, job
             "points are saved"
         )
         raise exc from None
+    return _summary(p, ran, skipped, t0)
+
+
+def _summary(p: Plan, ran: list, skipped: list, t0: float) -> dict:
+    """What :func:`run` returns."""
     return {
         "ran": ran,
         "skipped": skipped,
@@ -1031,12 +1036,7 @@ def _run_parallel(p: Plan, store, jobs: int, log) -> dict:
             f"their last checkpoint; {len(store.finished())} finished points are saved"
         )
         raise exc from None
-    return {
-        "ran": ran,
-        "skipped": skipped,
-        "groups": len(p.groups),
-        "wall_time_s": time.perf_counter() - t0,
-    }
+    return _summary(p, ran, skipped, t0)
 
 
 def table(points: list[dict], results: list[dict], axes: list[str]) -> dict:

@@ -177,12 +177,31 @@ def problem_of(user: dict) -> str:
     return problem
 
 
+def open_store(cfg: dict, plan, out, accept_added_keys: bool = False):
+    """The results file ``out/sweep.h5`` of the sweep ``cfg`` (resolved) laid out as
+    ``plan`` (:class:`jaxdpi.io.sweep_results.SweepFile`: created, or checked against the
+    configuration it holds)."""
+    from jaxdpi.cli import config
+    from jaxdpi.io.sweep_results import SweepFile
+
+    problem = cfg["sweep"]["problem"]
+    text = config.to_toml(cfg, schema(problem), comments=False)
+    return SweepFile(
+        out / "sweep.h5",
+        text,
+        problem,
+        plan.points,
+        plan.swept,
+        accept_added_keys=accept_added_keys,
+    )
+
+
 def main(args) -> int:
     from jaxdpi import sweep
     from jaxdpi.cli import config
     from jaxdpi.io.atomic import atomic_write_text
     from jaxdpi.io.hdf5_results import check_writable
-    from jaxdpi.io.sweep_results import SweepFile, read_sweep
+    from jaxdpi.io.sweep_results import read_sweep
     from jaxdpi.runner.shard import local_mesh
 
     t0 = time.perf_counter()
@@ -191,22 +210,13 @@ def main(args) -> int:
         title = "jaxdpi sweep configuration (TOML). Every key is optional."
         sys.stdout.write(config.to_toml(cfg, schema(cfg["sweep"]["problem"]), title=title))
         return 0
-    problem = cfg["sweep"]["problem"]
     out_dir = args.out
     plan = sweep.plan(cfg, workdir=out_dir)  # validates every point before anything is written
     sweep.check_jobs(plan.problem, getattr(args, "jobs", 1))
     quiet = args.quiet
     log = (lambda m: None) if quiet else (lambda m: print(m, file=sys.stderr))
     out = check_writable(args.out)
-    text = config.to_toml(cfg, schema(problem), comments=False)
-    store = SweepFile(
-        out / "sweep.h5",
-        text,
-        problem,
-        plan.points,
-        plan.swept,
-        accept_added_keys=getattr(args, "accept_added_keys", False),
-    )
+    store = open_store(cfg, plan, out, getattr(args, "accept_added_keys", False))
     mesh = local_mesh()
     log(
         f"sweep: {len(plan.points)} points in {len(plan.groups)} batched group(s), "
