@@ -205,6 +205,27 @@ def monotone_fit(x, y):
     return out
 
 
+def crossing(abscissa, value, level: float = 0.5) -> float:
+    """The abscissa at which one group's curve first reaches ``level`` (its points sorted
+    by abscissa, linear in log abscissa between neighbours); nan if it never does.
+
+    On a coarse grid (half-decades of A) the curves of groups that do not collapse can
+    still interleave, so that one monotone curve passes through all their points and
+    the scatter of :func:`collapse_quality` sees nothing; where each curve crosses
+    ``level`` (DF 1/2) compares the groups' positions on the abscissa between grid
+    points."""
+    x, v = np.log(np.asarray(abscissa, float)), np.asarray(value, float)
+    order = np.argsort(x, kind="stable")
+    x, v = x[order], v[order] - level
+    for k in range(len(x)):
+        if v[k] == 0:
+            return float(np.exp(x[k]))
+        if k + 1 < len(x) and v[k] * v[k + 1] < 0:
+            t = v[k] / (v[k] - v[k + 1])
+            return float(np.exp(x[k] + t * (x[k + 1] - x[k])))
+    return float("nan")
+
+
 def collapse_quality(abscissa, value, group, hamaker, increasing=False) -> dict:
     """How well groups collapse onto one monotone curve of ``value`` against ``abscissa``.
 
@@ -218,7 +239,10 @@ def collapse_quality(abscissa, value, group, hamaker, increasing=False) -> dict:
         {'scatter': RMS residual of every point about one monotone fit in log abscissa,
          'spread_at_equal_A': RMS over Hamaker values (present in >= 2 groups) of the
          standard deviation across groups of the group-mean value,
-         'ratio': scatter / spread (< 1: the abscissa collapses what A alone separates)}.
+         'ratio': scatter / spread (< 1: the abscissa collapses what A alone separates),
+         'half_points': {group: abscissa where its curve crosses 1/2 (:func:`crossing`)},
+         'half_point_spread': the largest over the smallest finite half-point (1: the
+         groups reach 1/2 at one abscissa; nan with fewer than two)}.
     """
     a = np.log(np.asarray(abscissa, float))
     v = np.asarray(value, float)
@@ -234,7 +258,18 @@ def collapse_quality(abscissa, value, group, hamaker, increasing=False) -> dict:
         if len(means) >= 2:
             spreads.append(np.std(means))
     spread = float(np.sqrt(np.mean(np.square(spreads)))) if spreads else float("nan")
-    return {"scatter": scatter, "spread_at_equal_A": spread, "ratio": scatter / spread}
+    ab = np.asarray(abscissa, float)
+    halves = {str(gv): crossing(ab[g == gv], v[g == gv]) for gv in np.unique(g)}
+    finite = [x for x in halves.values() if np.isfinite(x)]
+    half_spread = max(finite) / min(finite) if len(finite) >= 2 else float("nan")
+    return {
+        "scatter": scatter,
+        "spread_at_equal_A": spread,
+        # no spread at equal A (groups alike there): a ratio of nothing to nothing
+        "ratio": scatter / spread if spread > 0 else (float("nan") if scatter == 0 else float("inf")),
+        "half_points": halves,
+        "half_point_spread": float(half_spread),
+    }
 
 
 def collapse_curves(points: list[dict], results: list[dict], by: str = "label") -> dict:
@@ -310,14 +345,15 @@ def collapse_report(curves: dict, carrier_diameter: float | None = None) -> dict
 def collapse_markdown(report: dict) -> str:
     """A markdown table of :func:`collapse_report`."""
     lines = [
-        "| response | abscissa | scatter about one curve | spread between groups at equal A | ratio |",
-        "|---|---|---|---|---|",
+        "| response | abscissa | scatter about one curve | spread between groups at equal A "
+        "| ratio | half-point spread (max/min) |",
+        "|---|---|---|---|---|---|",
     ]
     for what, by_ab in report.items():
         for name, q in by_ab.items():
             lines.append(
                 f"| {what.upper()} | {name} | {q['scatter']:.3f} | {q['spread_at_equal_A']:.3f} "
-                f"| {q['ratio']:.2f} |"
+                f"| {q['ratio']:.2f} | {q.get('half_point_spread', float('nan')):.2f} |"
             )
     return "\n".join(lines)
 

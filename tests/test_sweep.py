@@ -143,6 +143,25 @@ def test_collapse_quality_tells_a_collapse_from_no_collapse():
     bad = sweep.collapse_quality(abscissa, by_a, group, hamaker)
     assert bad["spread_at_equal_A"] == pytest.approx(0.0, abs=1e-12)
     assert bad["scatter"] > 0.05
+    # where each curve crosses 1/2: at one abscissa when they collapse (1e-20, the noise
+    # aside), and 6.25 apart (the scales' ratio) when the response follows A alone
+    assert good["half_point_spread"] == pytest.approx(1.0, abs=0.05)
+    assert good["half_points"]["a"] == pytest.approx(1e-20, rel=0.1)
+    assert bad["half_point_spread"] == pytest.approx(6.25, rel=0.05)
+
+
+def test_the_half_point_is_interpolated_in_log_abscissa_and_nan_if_never_reached():
+    x = np.array([1e3, 1e4, 1e5])
+    assert sweep.crossing(x, [1.0, 0.75, 0.25]) == pytest.approx(10**4.5)
+    assert sweep.crossing(x[::-1], [0.25, 0.75, 1.0]) == pytest.approx(10**4.5)  # any order
+    assert sweep.crossing(x, [1.0, 0.5, 0.0]) == pytest.approx(1e4)
+    assert np.isnan(sweep.crossing(x, [1.0, 0.9, 0.8]))
+    # two groups interleaved on a coarse grid: one monotone curve fits both (no scatter),
+    # the half-points are a factor 2 apart
+    q = sweep.collapse_quality(
+        [1e3, 1e4, 1e5, 2e3, 2e4, 2e5], [1, 1, 0, 1, 1, 0], list("aaabbb"), [1, 2, 3] * 2
+    )
+    assert q["scatter"] == 0.0 and q["half_point_spread"] == pytest.approx(2.0)
 
 
 def test_collapse_report_tests_the_ramp_rate_abscissa_on_inhaler_points():
