@@ -22,6 +22,12 @@ by the rebuild).
 each; one part on other platforms (a GPU runs the whole
 batch as one program) and for a batch sharded over several devices.
 ``$JAXDPI_BATCH_THREADS`` overrides ``"auto"``.
+
+Reproducibility: with ``"auto"`` the number of parts follows the machine's cores, and
+so, at round-off (amplified by the contact dynamics), do a batch's trajectories — an
+agglomerate formation, hence an inhaler pile, too. The same machine gives the same
+result every time; for the same result on machines with other core counts, fix
+``batch_threads`` (or ``$JAXDPI_BATCH_THREADS``).
 """
 
 from __future__ import annotations
