@@ -131,6 +131,25 @@ _ROLLING_CODES = {"cdt": 0, "epsd2": 1, "none": 2}
 NATIVE_CHUNK_SLOTS = 2048
 
 
+def _law_scalars(params, config, dt, restitution, mu_s, mu_r, hamaker) -> tuple:
+    """The contact law's constants as the native kernels read them, in order (pairs and
+    walls differ only in their restitution, friction and Hamaker constant)."""
+    theta = params.soft_theta
+    return (
+        mat.damping_beta(restitution),
+        mu_s / theta,
+        mu_r / theta,
+        hamaker,
+        params.s_min,
+        config.cohesion_range,
+        theta,
+        params.soft_shift,
+        params.soft_gap,
+        dt,
+        SQRT_FIVE_SIXTHS,
+    )
+
+
 def _f64_vector(*values):
     """The kernels' scalar constants as one (k,) float64 array (in the kernel's order)."""
     return jnp.stack([jnp.asarray(v, jnp.float64) for v in values])
@@ -167,22 +186,12 @@ def _pair_forces_native(config: DEMConfig, params: DEMParams, p: Particles, pl: 
     ensure_registered()
     n, cap = p.x.shape[0], pl.i.shape[0]
     y_tab, g_tab = species_pair_table(params)
-    theta = params.soft_theta
     scalars = _f64_vector(
         y_tab[pl.species_i, pl.species_j],
         g_tab[pl.species_i, pl.species_j],
-        mat.damping_beta(params.restitution),
-        params.mu_s / theta,
-        params.mu_r / theta,
-        params.hamaker,
-        params.s_min,
-        config.cohesion_range,
-        theta,
-        params.soft_shift,
-        params.soft_gap,
-        dt,
-        SQRT_FIVE_SIXTHS,
-    )
+        *_law_scalars(params, config, dt, params.restitution, params.mu_s, params.mu_r,
+                      params.hamaker),
+    )  # fmt: skip
     return _native_call(
         PAIR_TARGET, config, bool(config.cohesion), n, cap,
         p.x, p.v, p.omega, p.radius, p.mass, p.weight,
@@ -354,20 +363,10 @@ def _wall_law_native(
     ensure_registered()
     n, cap = p.x.shape[0], idx.shape[0]
     y_tab, g_tab = _wall_star(params)
-    theta = params.soft_theta
     scalars = _f64_vector(
-        mat.damping_beta(params.restitution_wall),
-        params.mu_s_wall / theta,
-        params.mu_r_wall / theta,
-        params.hamaker_wall,
-        params.s_min,
-        config.cohesion_range,
-        theta,
-        params.soft_shift,
-        params.soft_gap,
-        dt,
-        SQRT_FIVE_SIXTHS,
-    )
+        *_law_scalars(params, config, dt, params.restitution_wall, params.mu_s_wall,
+                      params.mu_r_wall, params.hamaker_wall),
+    )  # fmt: skip
     star = jnp.concatenate([jnp.asarray(y_tab, jnp.float64), jnp.asarray(g_tab, jnp.float64)])
     i32 = jnp.int32
     return _native_call(
