@@ -121,6 +121,72 @@ def test_native_pair_kernel_equals_the_jax_law_for_every_option(
             assert relative_error(a, b) < 1e-13, (pl.name, name, relative_error(a, b))
 
 
+def spread_out(arrays, n, rng, runs=(3, 40, 1, 17, 33)):
+    """The slots of ``arrays`` (index arrays first, then (P,3) histories) with runs of
+    empty slots put between them: ``runs`` empties after slot 0, 1, ... in turn, and 50 at
+    the end. Empty slots get the sentinel ``n`` and random histories (the kernel must
+    ignore them). Returns the new arrays and the new positions of the old slots."""
+    p = arrays[0].shape[0]
+    gaps = np.array([runs[k % len(runs)] for k in range(p)])
+    where = np.arange(p) + np.cumsum(np.r_[0, gaps[:-1]])
+    size = int(where[-1]) + 1 + 50
+    out = []
+    for a in arrays:
+        a = np.asarray(a)
+        if a.ndim == 1:
+            b = np.full(size, n, a.dtype)
+        else:
+            b = rng.normal(scale=1e-6, size=(size,) + a.shape[1:])
+        b[where] = a
+        out.append(jnp.asarray(b))
+    return out, where
+
+
+@pytest.mark.parametrize("rolling", ("cdt", "epsd2"))
+def test_blocks_of_empty_slots_change_no_output_bit(rolling):
+    """The kernels skip blocks of empty slots (pair_kernel.cc, kSkipBlock): a list with
+    runs of 1-50 empty slots between its pairs (blocks of 16 wholly empty and partly
+    filled) must give the forces and torques of the compact list bit for bit, the same
+    histories in the filled slots, and zero histories in the empty ones."""
+    cfg = law_options(rolling, "liggghts", True, True)
+    params = softened_params()
+    rng = np.random.default_rng(3)
+    p = carrier_with_api()
+    n = p.x.shape[0]
+    state = Simulation(p, params, config=cfg, dt=1e-9, overlap_tolerance=10.0).init_state()
+    run = jax.jit(lambda q, pl: _pair_forces_native(cfg, params, q, pl, 1e-9))
+    for pl in state.pair_lists:
+        pl = with_random_histories(pl, rng)
+        (i, j, xi, roll), where = spread_out((pl.i, pl.j, pl.xi, pl.roll), n, rng)
+        spread = dataclasses.replace(pl, i=i, j=j, xi=xi, roll=roll, capacity=int(i.shape[0]))
+        compact, wide = run(state.particles, pl), run(state.particles, spread)
+        for a, b in zip(compact[:2], wide[:2]):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        empty = np.ones(spread.capacity, bool)
+        empty[where] = False
+        for a, b in zip(compact[2:], wide[2:]):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[where])
+            assert not np.any(np.asarray(b)[empty])
+
+    walls = (DiskWall([0, 0, 0], [0, 0, 1], 0.2e-3, cohesive=True),)
+    q = particles_near_walls()
+    wsim = Simulation(q, params, walls=walls, config=cfg, dt=1e-9, overlap_tolerance=1e9)
+    wl = with_random_histories(wsim.init_state().wall_lists[0], rng)
+    (idx, xi, roll), where = spread_out((wl.idx, wl.xi, wl.roll), q.x.shape[0], rng)
+    wide_wl = dataclasses.replace(wl, idx=idx, xi=xi, roll=roll, capacity=int(idx.shape[0]))
+    wall_run = jax.jit(lambda q, w: wall_forces(params, cfg, q, walls, w, 1e-9))
+    compact, wide = wall_run(q, (wl,)), wall_run(q, (wide_wl,))
+    assert float(jnp.max(jnp.abs(compact[0]))) > 0.0
+    for a, b in zip(compact[:2], wide[:2]):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    empty = np.ones(wide_wl.capacity, bool)
+    empty[where] = False
+    for name in ("xi", "roll"):
+        a, b = np.asarray(getattr(compact[2][0], name)), np.asarray(getattr(wide[2][0], name))
+        np.testing.assert_array_equal(a, b[where])
+        assert not np.any(b[empty]), name
+
+
 def particles_near_walls(seed=0, n=120):
     """Carriers and API (weights 1-5) in a tube of radius 0.2 mm closed by a disk at
     z = 0 and with a lid (a plane) at z = 0.8 mm: touching, just apart (gaps within the

@@ -23,6 +23,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdint>
+#include <initializer_list>
 #include <memory>
 #include <thread>
 #include <vector>
@@ -300,6 +301,55 @@ void for_slot_ranges(ffi::ThreadPool& pool, int64_t total, int64_t chunk, const 
   while (counters->done.load(std::memory_order_acquire) < chunks) std::this_thread::yield();
 }
 
+// Pass 1 skips blocks of empty slots: a block of kSkipBlock slots none of which is listed
+// (every index outside [0, N)) is not evaluated but given what the law gives an empty slot
+// (zero histories; its force and torques are dropped by the segment sums). Lists keep their
+// filled slots first (a packed batch's wall lists: one such prefix per member), so most of
+// a list's spare capacity costs an index test per slot instead of an evaluation of the
+// law. Every slot that is evaluated is evaluated on its own, as before, so the outputs do
+// not change, bit for bit.
+constexpr int64_t kSkipBlock = 16;
+
+inline bool listed(int32_t k, int64_t n) { return k >= 0 && k < n; }
+
+// Calls law_run(k0, k1) on each maximal run of blocks of [begin, end) that hold a listed
+// slot (listed in ``first`` and, for pairs, in ``second``; ``second`` may be null) and
+// empty_run(k0, k1) on the runs between them.
+template <typename LawRun, typename EmptyRun>
+void for_filled_runs(const int32_t* first, const int32_t* second, int64_t n, int64_t begin,
+                     int64_t end, const LawRun& law_run, const EmptyRun& empty_run) {
+  int64_t start = begin;
+  bool start_filled = false;
+  auto flush = [&](int64_t stop) {
+    if (stop <= start) return;
+    if (start_filled) {
+      law_run(start, stop);
+    } else {
+      empty_run(start, stop);
+    }
+  };
+  for (int64_t k0 = begin; k0 < end; k0 += kSkipBlock) {
+    const int64_t k1 = std::min(end, k0 + kSkipBlock);
+    bool filled = false;
+    for (int64_t k = k0; k < k1; ++k) {
+      filled |= listed(first[k], n) && (second == nullptr || listed(second[k], n));
+    }
+    if (k0 == begin) {
+      start_filled = filled;
+    } else if (filled != start_filled) {
+      flush(k0);
+      start = k0;
+      start_filled = filled;
+    }
+  }
+  flush(end);
+}
+
+// What the law writes for slots [k0, k1) that are all empty: zero histories and terms.
+inline void zero_slots(int64_t k0, int64_t k1, std::initializer_list<double*> outputs) {
+  for (double* out : outputs) std::fill(out + 3 * k0, out + 3 * k1, 0.0);
+}
+
 ffi::Error PairForcesImpl(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> x_buf, ffi::Buffer<ffi::F64> v_buf,
                           ffi::Buffer<ffi::F64> omega_buf, ffi::Buffer<ffi::F64> radius_buf,
                           ffi::Buffer<ffi::F64> mass_buf, ffi::Buffer<ffi::F64> weight_buf,
@@ -332,13 +382,20 @@ ffi::Error PairForcesImpl(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> x_buf, ffi
   double* const f_p = f.data();
   double* const ti_p = t_i.data();
   double* const tj_p = t_j.data();
-  for_slot_ranges(pool, npairs, chunk_slots, [&](int64_t k0, int64_t k1) {
+  double* const xi_o = xi_out_buf->typed_data();
+  double* const roll_o = roll_out_buf->typed_data();
+  auto law_run = [&](int64_t k0, int64_t k1) {
     law(n, k1 - k0, x_buf.typed_data(), v_buf.typed_data(), omega_buf.typed_data(),
         radius_buf.typed_data(), mass_buf.typed_data(), weight_buf.typed_data(),
         i_buf.typed_data() + k0, j_buf.typed_data() + k0, xi_buf.typed_data() + 3 * k0,
         roll_buf.typed_data() + 3 * k0, scalar_buf.typed_data(), f_p + 3 * k0, ti_p + 3 * k0,
-        tj_p + 3 * k0, xi_out_buf->typed_data() + 3 * k0,
-        roll_out_buf->typed_data() + 3 * k0);
+        tj_p + 3 * k0, xi_o + 3 * k0, roll_o + 3 * k0);
+  };
+  auto empty_run = [&](int64_t k0, int64_t k1) {
+    zero_slots(k0, k1, {f_p, ti_p, tj_p, xi_o, roll_o});
+  };
+  for_slot_ranges(pool, npairs, chunk_slots, [&](int64_t k0, int64_t k1) {
+    for_filled_runs(i_buf.typed_data(), j_buf.typed_data(), n, k0, k1, law_run, empty_run);
   });
 
   // Pass 2: the segment sums, in slot order, by i and by j apart as XLA keeps them
@@ -494,14 +551,19 @@ ffi::Error WallForcesImpl(ffi::ThreadPool pool, ffi::Buffer<ffi::F64> v_buf, ffi
       pick_law<WallLaw>(rolling_model, tangential_cap, cohesion != 0, scale_rolling != 0);
   double* const f_p = f.data();  // plain pointers, as in the pair kernel
   double* const t_p = t.data();
-  for_slot_ranges(pool, nslots, chunk_slots, [&](int64_t k0, int64_t k1) {
+  double* const xi_o = xi_out_buf->typed_data();
+  double* const roll_o = roll_out_buf->typed_data();
+  auto law_run = [&](int64_t k0, int64_t k1) {
     law(n, k1 - k0, nspecies, v_buf.typed_data(), omega_buf.typed_data(),
         radius_buf.typed_data(), mass_buf.typed_data(), weight_buf.typed_data(),
         species_buf.typed_data(), idx_buf.typed_data() + k0, d_buf.typed_data() + k0,
         nrm_buf.typed_data() + 3 * k0, cohesive_buf.typed_data() + k0,
         xi_buf.typed_data() + 3 * k0, roll_buf.typed_data() + 3 * k0, star_buf.typed_data(),
-        scalar_buf.typed_data(), f_p + 3 * k0, t_p + 3 * k0, xi_out_buf->typed_data() + 3 * k0,
-        roll_out_buf->typed_data() + 3 * k0);
+        scalar_buf.typed_data(), f_p + 3 * k0, t_p + 3 * k0, xi_o + 3 * k0, roll_o + 3 * k0);
+  };
+  auto empty_run = [&](int64_t k0, int64_t k1) { zero_slots(k0, k1, {f_p, t_p, xi_o, roll_o}); };
+  for_slot_ranges(pool, nslots, chunk_slots, [&](int64_t k0, int64_t k1) {
+    for_filled_runs(idx_buf.typed_data(), nullptr, n, k0, k1, law_run, empty_run);
   });
   // The segment sums, in slot order (empty slots dropped), as XLA's serial scatter.
   double* force = force_buf->typed_data();
