@@ -155,12 +155,24 @@ def _f64_vector(*values):
     return jnp.stack([jnp.asarray(v, jnp.float64) for v in values])
 
 
-def _native_call(target, config: DEMConfig, cohesion: bool, n: int, cap: int, *args):
-    """Call a native contact kernel: outputs force, torque (N,3) and the new xi, roll
-    (P,3); attributes are the law's options and the threading chunk."""
+def _native_call(target, config: DEMConfig, cohesion: bool, n: int, before, xi, roll, after):
+    """Call a native contact kernel on its inputs ``(*before, xi, roll, *after)``: outputs
+    force, torque (N,3) and the new xi, roll (P,3); attributes are the law's options and
+    the threading chunk.
+
+    The new histories are written over the old ones (aliased buffers), so a compiled step
+    loop carries them without copying them every step (a packed batch's step loop held six
+    such copies, one per history of each list)."""
     f64 = jnp.float64
-    vec_n, vec_p = jax.ShapeDtypeStruct((n, 3), f64), jax.ShapeDtypeStruct((cap, 3), f64)
-    call = jax.ffi.ffi_call(target, (vec_n, vec_n, vec_p, vec_p), vmap_method="sequential")
+    vec_n, vec_p = jax.ShapeDtypeStruct((n, 3), f64), jax.ShapeDtypeStruct(xi.shape, f64)
+    xi_at = len(before)
+    call = jax.ffi.ffi_call(
+        target,
+        (vec_n, vec_n, vec_p, vec_p),
+        vmap_method="sequential",
+        input_output_aliases={xi_at: 2, xi_at + 1: 3},
+    )
+    args = (*before, xi, roll, *after)
     return call(
         *args,
         rolling_model=np.int64(_ROLLING_CODES[config.rolling_model]),
@@ -184,7 +196,7 @@ def _pair_forces_native(config: DEMConfig, params: DEMParams, p: Particles, pl: 
     from jaxdpi.native import PAIR_TARGET, ensure_registered
 
     ensure_registered()
-    n, cap = p.x.shape[0], pl.i.shape[0]
+    n = p.x.shape[0]
     y_tab, g_tab = species_pair_table(params)
     scalars = _f64_vector(
         y_tab[pl.species_i, pl.species_j],
@@ -193,9 +205,10 @@ def _pair_forces_native(config: DEMConfig, params: DEMParams, p: Particles, pl: 
                       params.hamaker),
     )  # fmt: skip
     return _native_call(
-        PAIR_TARGET, config, bool(config.cohesion), n, cap,
-        p.x, p.v, p.omega, p.radius, p.mass, p.weight,
-        pl.i.astype(jnp.int32), pl.j.astype(jnp.int32), pl.xi, pl.roll, scalars,
+        PAIR_TARGET, config, bool(config.cohesion), n,
+        (p.x, p.v, p.omega, p.radius, p.mass, p.weight,
+         pl.i.astype(jnp.int32), pl.j.astype(jnp.int32)),
+        pl.xi, pl.roll, (scalars,),
     )  # fmt: skip
 
 
@@ -361,7 +374,7 @@ def _wall_law_native(
     from jaxdpi.native import WALL_TARGET, ensure_registered
 
     ensure_registered()
-    n, cap = p.x.shape[0], idx.shape[0]
+    n = p.x.shape[0]
     y_tab, g_tab = _wall_star(params)
     scalars = _f64_vector(
         *_law_scalars(params, config, dt, params.restitution_wall, params.mu_s_wall,
@@ -370,9 +383,10 @@ def _wall_law_native(
     star = jnp.concatenate([jnp.asarray(y_tab, jnp.float64), jnp.asarray(g_tab, jnp.float64)])
     i32 = jnp.int32
     return _native_call(
-        WALL_TARGET, config, bool(any_cohesive), n, cap,
-        p.v, p.omega, p.radius, p.mass, p.weight, p.species.astype(i32),
-        idx.astype(i32), d, nrm, cohesive.astype(i32), xi, roll, star, scalars,
+        WALL_TARGET, config, bool(any_cohesive), n,
+        (p.v, p.omega, p.radius, p.mass, p.weight, p.species.astype(i32),
+         idx.astype(i32), d, nrm, cohesive.astype(i32)),
+        xi, roll, (star, scalars),
     )  # fmt: skip
 
 

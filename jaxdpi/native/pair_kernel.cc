@@ -18,6 +18,9 @@
 // more chunks is shared over XLA's intra-op thread pool; every slot is evaluated on its
 // own, so the outputs do not depend on it; pass 2 stays serial, in slot order).
 // Outputs: force, torque (N,3) (this list's contribution only), xi, roll (P,3).
+// xi and roll are updated in place (the caller aliases them to the inputs, so a compiled
+// loop need not copy the histories every step): a slot reads its own old history before
+// it writes the new one and touches no other slot's, hence no __restrict on those four.
 
 #include <cmath>
 #include <algorithm>
@@ -95,8 +98,10 @@ struct Contact {
   V3 force, torque_i, torque_j, m_roll, xi, roll;
 };
 
+// always_inline: GCC otherwise keeps the larger 'epsd2' instances as calls, and a loop
+// with a call in it is not vectorised (4-8x slower per slot).
 template <int kRolling, int kCap>
-inline Contact contact_law(V3 nrm, double delta, V3 v_rel, V3 wa, V3 wb, double c_i,
+__attribute__((always_inline)) inline Contact contact_law(V3 nrm, double delta, V3 v_rel, V3 wa, V3 wb, double c_i,
                            double c_j, double r_star, double m_star, double k_n_factor,
                            double s_n_factor, double s_t_factor, double damp, double mu_s,
                            double mu_r, double dt, V3 xi_old, V3 roll_old) {
@@ -179,10 +184,10 @@ void pair_law(int64_t n, int64_t npairs, const double* __restrict x,
               const double* __restrict v, const double* __restrict omega,
               const double* __restrict radius, const double* __restrict mass,
               const double* __restrict weight, const int32_t* __restrict pi,
-              const int32_t* __restrict pj, const double* __restrict xi_in,
-              const double* __restrict roll_in, const double* __restrict sc,
+              const int32_t* __restrict pj, const double* xi_in,
+              const double* roll_in, const double* __restrict sc,
               double* __restrict f_out, double* __restrict ti_out, double* __restrict tj_out,
-              double* __restrict xi_out, double* __restrict roll_out) {
+              double* xi_out, double* roll_out) {
   const double g_star = sc[kGStar], beta = sc[kBeta], y_star = sc[kYStar];
   const double mu_s = sc[kMuS], mu_r = sc[kMuR], hamaker = sc[kHamaker], s_min = sc[kSMin];
   const double cohesion_range = sc[kCohesionRange], theta = sc[kTheta];
@@ -462,10 +467,10 @@ void wall_law(int64_t n, int64_t nslots, int64_t nspecies, const double* __restr
               const double* __restrict mass, const double* __restrict weight,
               const int32_t* __restrict species, const int32_t* __restrict idx,
               const double* __restrict d_in, const double* __restrict nrm_in,
-              const int32_t* __restrict cohesive, const double* __restrict xi_in,
-              const double* __restrict roll_in, const double* __restrict star,
+              const int32_t* __restrict cohesive, const double* xi_in,
+              const double* roll_in, const double* __restrict star,
               const double* __restrict sc, double* __restrict f_out, double* __restrict t_out,
-              double* __restrict xi_out, double* __restrict roll_out) {
+              double* xi_out, double* roll_out) {
   const double beta = sc[kWBeta], mu_s = sc[kWMuS], mu_r = sc[kWMuR];
   const double hamaker = sc[kWHamaker], s_min = sc[kWSMin];
   const double cohesion_range = sc[kWCohesionRange], theta = sc[kWTheta];
