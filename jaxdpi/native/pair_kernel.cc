@@ -101,10 +101,10 @@ struct Contact {
 // always_inline: GCC otherwise keeps the larger 'epsd2' instances as calls, and a loop
 // with a call in it is not vectorised (4-8x slower per slot).
 template <int kRolling, int kCap>
-__attribute__((always_inline)) inline Contact contact_law(V3 nrm, double delta, V3 v_rel, V3 wa, V3 wb, double c_i,
-                           double c_j, double r_star, double m_star, double k_n_factor,
-                           double s_n_factor, double s_t_factor, double damp, double mu_s,
-                           double mu_r, double dt, V3 xi_old, V3 roll_old) {
+__attribute__((always_inline)) inline Contact contact_law(
+    V3 nrm, double delta, V3 v_rel, V3 wa, V3 wb, double c_i, double c_j, double r_star,
+    double m_star, double k_n_factor, double s_n_factor, double s_t_factor, double damp,
+    double mu_s, double mu_r, double dt, V3 xi_old, V3 roll_old) {
   // Hertz coefficients (forces.hertz_coefficients).
   const bool touching = delta > 0.0;
   const double root = safe_sqrt(r_star * delta);
